@@ -1,0 +1,1 @@
+"""Simulation: scenarios and truth, the radar equation, raw FMCW cube synthesis, campaigns."""

@@ -1,0 +1,280 @@
+"""Scenario files (CONTRACT.md 4): strict TOML loading, validation and truth kinematics.
+
+Every key is declared once in a schema below. Unknown keys are errors; a key whose stem
+is known but whose unit suffix differs (``duration_ms`` for ``duration_s``) is reported as
+a wrong unit. Every message names the file and the key. Truth is
+``p(t) = p0 + v t + a t^2 / 2`` in local NED about the origin, for ownship and intruders.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from frames import GeodeticOrigin, rotation_from_rpy
+from radar.profile import PROFILES
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and the key."""
+
+
+# ---- typed fields -------------------------------------------------------------------
+def _number(value: Any, where: str, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(f"{where} must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise ScenarioError(f"{where} must be positive, got {value!r}")
+    return value
+
+
+def _vector3(value: Any, where: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ScenarioError(f"{where} must be a list of 3 numbers, got {value!r}")
+    vec = np.array([_number(v, where) for v in value], dtype=float)
+    vec.setflags(write=False)
+    return vec
+
+
+def _string(value: Any, where: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ScenarioError(f"{where} must be a non-empty string, got {value!r}")
+    return value
+
+
+def _integer(value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(f"{where} must be an integer, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class _Field:
+    parse: Callable[[Any, str], Any]
+    required: bool = False
+    default: Any = None
+
+
+def _positive(value: Any, where: str) -> float:
+    return _number(value, where, positive=True)
+
+
+#: Radar preset of a scenario without a [radar] table: the 24 GHz chipset reaches ~1.2 km.
+DEFAULT_RADAR_PROFILE = "adf24"
+
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+
+_ORIGIN = {
+    "lat": _Field(_number, required=True),
+    "lon": _Field(_number, required=True),
+    "alt_m": _Field(_number, required=True),
+    "geoid_undulation_m": _Field(_number, default=0.0),
+}
+_SCENARIO = {
+    "name": _Field(_string, required=True),
+    "duration_s": _Field(_positive, required=True),
+    "seed": _Field(_integer, default=0),
+    "origin": _Field(None, required=True),  # sub-table, parsed with _ORIGIN
+}
+_OWNSHIP = {
+    "position_ned_m": _Field(_vector3, required=True),
+    "velocity_ned_mps": _Field(_vector3, default=_ZERO3),
+    "acceleration_ned_mps2": _Field(_vector3, default=_ZERO3),
+    "heading_deg": _Field(_number, default=None),
+}
+_INTRUDER = {
+    "id": _Field(_string, required=True),
+    "position_ned_m": _Field(_vector3, required=True),
+    "velocity_ned_mps": _Field(_vector3, default=_ZERO3),
+    "acceleration_ned_mps2": _Field(_vector3, default=_ZERO3),
+    "rcs_m2": _Field(_positive, default=1.0),
+    "span_m": _Field(_positive, default=2.0),
+}
+_RADAR = {
+    "profile": _Field(_string, default=DEFAULT_RADAR_PROFILE),
+    "mounting_rpy_deg": _Field(_vector3, default=_ZERO3),
+}
+_TOP = {"scenario", "ownship", "intruder", "radar"}
+
+
+def _stem(key: str) -> str:
+    return key.rsplit("_", 1)[0] if "_" in key else key
+
+
+def _parse_table(table: Any, schema: dict[str, _Field], where: str) -> dict[str, Any]:
+    """Validate one TOML table against ``schema``; ``where`` prefixes messages."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} must be a table, got {table!r}")
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in schema:
+            same_stem = [k for k in schema if _stem(k) == _stem(key) and "_" in k]
+            if same_stem and "_" in key:
+                raise ScenarioError(
+                    f"{where}: key '{key}' has the wrong unit; expected '{same_stem[0]}'"
+                )
+            raise ScenarioError(
+                f"{where}: unknown key '{key}' (known: {', '.join(sorted(schema))})"
+            )
+        spec = schema[key]
+        out[key] = value if spec.parse is None else spec.parse(value, f"{where}.{key}")
+    for key, spec in schema.items():
+        if key not in out:
+            if spec.required:
+                raise ScenarioError(f"{where}: missing required key '{key}'")
+            out[key] = spec.default
+    return out
+
+
+# ---- truth --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Kinematics:
+    """Constant-acceleration truth ``p(t) = p0 + v t + a t^2 / 2`` in local NED (m, s)."""
+
+    position_ned_m: np.ndarray
+    velocity_ned_mps: np.ndarray
+    acceleration_ned_mps2: np.ndarray = field(default_factory=lambda: _ZERO3)
+
+    def position(self, t) -> np.ndarray:
+        """NED position(s) at time(s) ``t``; shape ``(..., 3)``."""
+        t = np.asarray(t, dtype=float)[..., None]
+        return self.position_ned_m + self.velocity_ned_mps * t + 0.5 * self.acceleration_ned_mps2 * t**2
+
+    def velocity(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)[..., None]
+        return self.velocity_ned_mps + self.acceleration_ned_mps2 * t
+
+    def acceleration(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        return np.broadcast_to(self.acceleration_ned_mps2, t.shape + (3,))
+
+
+#: Below this horizontal speed the ownship counts as hovering (heading north).
+HOVER_SPEED_MPS = 0.5
+
+
+@dataclass(frozen=True)
+class Ownship(Kinematics):
+    """The own aircraft: level attitude, heading along the horizontal velocity."""
+
+    heading_deg: float | None = None
+
+    def heading(self, t) -> np.ndarray:
+        """Heading (rad, from north, positive east) at time(s) ``t``."""
+        t = np.asarray(t, dtype=float)
+        if self.heading_deg is not None:
+            return np.full(t.shape, math.radians(self.heading_deg))
+        v = self.velocity(t)
+        hover = np.hypot(v[..., 0], v[..., 1]) < HOVER_SPEED_MPS
+        return np.where(hover, 0.0, np.arctan2(v[..., 1], v[..., 0]))
+
+    def attitude(self, t: float) -> np.ndarray:
+        """NED-from-body rotation at time ``t`` (roll = pitch = 0)."""
+        return rotation_from_rpy(0.0, 0.0, float(self.heading(t)))
+
+
+@dataclass(frozen=True)
+class Intruder(Kinematics):
+    """One intruder of the scenario."""
+
+    id: str = ""
+    rcs_m2: float = 1.0
+    span_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (CONTRACT.md 4)."""
+
+    name: str
+    duration_s: float
+    seed: int
+    origin: GeodeticOrigin
+    ownship: Ownship
+    intruders: tuple[Intruder, ...]
+    radar_profile: str = DEFAULT_RADAR_PROFILE
+    radar_mounting_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    source: str = "<memory>"
+
+    def intruder(self, intruder_id: str) -> Intruder:
+        for intr in self.intruders:
+            if intr.id == intruder_id:
+                return intr
+        raise KeyError(intruder_id)
+
+
+def parse_scenario(data: dict[str, Any], source: str = "<memory>") -> Scenario:
+    """Validate a decoded TOML document; errors name ``source`` and the key."""
+    for key in data:
+        if key not in _TOP:
+            raise ScenarioError(
+                f"{source}: unknown table '[{key}]' (known: {', '.join(sorted(_TOP))})"
+            )
+    for key in ("scenario", "ownship"):
+        if key not in data:
+            raise ScenarioError(f"{source}: missing table '[{key}]'")
+    sc = _parse_table(data["scenario"], _SCENARIO, f"{source}: [scenario]")
+    org = _parse_table(sc["origin"], _ORIGIN, f"{source}: [scenario].origin")
+    try:
+        origin = GeodeticOrigin(org["lat"], org["lon"], org["alt_m"], org["geoid_undulation_m"])
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: [scenario].origin: {exc}") from None
+    own = _parse_table(data["ownship"], _OWNSHIP, f"{source}: [ownship]")
+    ownship = Ownship(own["position_ned_m"], own["velocity_ned_mps"],
+                      own["acceleration_ned_mps2"], heading_deg=own["heading_deg"])
+    raw_intruders = data.get("intruder", [])
+    if not isinstance(raw_intruders, list):
+        raise ScenarioError(f"{source}: 'intruder' must be an array of tables ([[intruder]])")
+    intruders = []
+    for i, table in enumerate(raw_intruders):
+        it = _parse_table(table, _INTRUDER, f"{source}: [[intruder]] #{i + 1}")
+        if any(x.id == it["id"] for x in intruders):
+            raise ScenarioError(f"{source}: [[intruder]] #{i + 1}: duplicate id '{it['id']}'")
+        intruders.append(Intruder(it["position_ned_m"], it["velocity_ned_mps"],
+                                  it["acceleration_ned_mps2"], id=it["id"],
+                                  rcs_m2=it["rcs_m2"], span_m=it["span_m"]))
+    radar = _parse_table(data.get("radar", {}), _RADAR, f"{source}: [radar]")
+    if radar["profile"] not in PROFILES:
+        raise ScenarioError(
+            f"{source}: [radar].profile '{radar['profile']}' is not a preset "
+            f"(known: {', '.join(sorted(PROFILES))})"
+        )
+    return Scenario(
+        name=sc["name"], duration_s=sc["duration_s"], seed=sc["seed"], origin=origin,
+        ownship=ownship, intruders=tuple(intruders), radar_profile=radar["profile"],
+        radar_mounting_rpy_deg=tuple(float(v) for v in radar["mounting_rpy_deg"]),
+        source=source,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    return parse_scenario(data, str(path))
+
+
+def builtin_scenario(name: str = "demo") -> Scenario:
+    """One of the scenarios shipped in ``sim/scenarios`` (``demo`` is the default run)."""
+    ref = resources.files("sim") / "scenarios" / f"{name}.toml"
+    if not ref.is_file():
+        raise ScenarioError(f"no built-in scenario '{name}'")
+    return parse_scenario(tomllib.loads(ref.read_text(encoding="utf-8")), f"<builtin {name}>")
