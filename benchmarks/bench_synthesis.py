@@ -15,6 +15,7 @@ import numpy as np
 import scipy.fft
 
 from radar import PROFILES
+from radar.parallel import default_workers
 from sim.cube import CubeSynthesizer, Target
 
 
@@ -37,7 +38,7 @@ def main() -> None:
     cube = syn.synthesize(seed=0)
     t_fft = best_of(lambda: scipy.fft.fft(cube, axis=-1, workers=1), args.repeat)
     print(f"profile {prof.name}: cube {prof.cube_shape}, dwell {prof.dwell_time:.3f} s, "
-          f"threads {syn.workers}")
+          f"threads {syn.workers or default_workers()}")
     print(f"baseline: one scipy FFT pass (1 thread) {t_fft * 1e3:.1f} ms")
     rng = np.random.default_rng(1)
     print(f"{'targets':>8} {'kind':>9} {'time ms':>9} {'x FFT':>7} {'real-time':>10}")

@@ -51,6 +51,9 @@ class RadarProfile:
     tx_power_w, tx_gain_db, rx_gain_db, noise_figure_db, losses_db, temperature_k :
         radar-equation terms (:mod:`sim.link_budget`). Gains are per element, in dBi.
     mounting_rpy_rad : roll, pitch, yaw of the radar frame in the body frame (rad).
+    field_of_view_deg : full cone angle about boresight in which cues are accepted.
+    max_rate_mps : the range-rate span ``+-max_rate_mps`` a cue without ``rate_window``
+        searches (UAM closing rates; the slow-time phase aliases every ``rate_span``).
     name : preset name, informational.
     """
 
@@ -69,12 +72,14 @@ class RadarProfile:
     losses_db: float = 3.0
     temperature_k: float = 290.0
     mounting_rpy_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    field_of_view_deg: float = 120.0
+    max_rate_mps: float = 50.0
     name: str = "custom"
     source: str = field(default="", repr=False)
 
     def __post_init__(self) -> None:
         for key in ("f0", "bandwidth", "chirp_time", "chirp_interval", "sample_rate",
-                    "tx_power_w", "temperature_k"):
+                    "tx_power_w", "temperature_k", "field_of_view_deg", "max_rate_mps"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating,
                                                                   np.integer)):

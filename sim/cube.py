@@ -27,13 +27,12 @@ cube does not depend on how many threads drew it.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from radar.parallel import parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 
 C = SPEED_OF_LIGHT
@@ -159,7 +158,7 @@ class CubeSynthesizer:
             raise ValueError("noise_power must be positive")
         self.profile = profile
         self.noise_power = float(noise_power)
-        self.workers = max(1, workers if workers is not None else min(4, os.cpu_count() or 1))
+        self.workers = workers
         p = profile
         self.tau = np.arange(p.samples_per_chirp) * p.sample_interval  # fast time (s)
         self.t_chirp = np.arange(p.chirps_per_dwell) * p.chirp_interval  # chirp starts (s)
@@ -260,14 +259,7 @@ class CubeSynthesizer:
         self._map(channel, range(p.n_rx))
 
     def _map(self, fn, items) -> None:
-        items = list(items)
-        if self.workers == 1 or len(items) == 1:
-            for it in items:
-                fn(it)
-            return
-        with ThreadPoolExecutor(self.workers) as pool:
-            for _ in pool.map(fn, items):
-                pass
+        parallel_map(fn, items, self.workers)
 
     # ---- other contributions ----------------------------------------------------------
     def _add_spur(self, cube: np.ndarray, spur: Spur) -> None:

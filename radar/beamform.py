@@ -1,0 +1,33 @@
+"""Cued beamforming: angle-of-arrival selection toward the camera bearing (000 sec. III-A).
+
+000 eq. 10: with the bearing known, the per-chirp cost of forming the beam is ``O(k n_s)``
+(a weighted sum over receivers) instead of the ``O(m log m n_s l_a)`` of scanning. The
+weights are matched to the channel response ``g_k a_k(u)`` (maximum-ratio combining: the
+noise is white across receivers) and normalised to unit noise gain, so the beam's noise
+power per sample equals the per-channel noise power and its SNR is ``sum_k |g_k|^2`` times
+the per-channel SNR (``n_rx`` for a calibrated array).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from radar.profile import RadarProfile
+from radar.types import Calibration
+
+
+def beam_weights(profile: RadarProfile, u: np.ndarray,
+                 calibration: Calibration | None = None) -> np.ndarray:
+    """Unit-noise-gain weights ``w_k = conj(g_k a_k(u)) / sqrt(sum |g_k|^2)``, (n_rx,)."""
+    a = profile.steering_vector(u)
+    if calibration is not None:
+        calibration.check(profile)
+        a = a * calibration.gains
+    return np.conj(a) / np.sqrt(np.sum(np.abs(a) ** 2))
+
+
+def beamform(cube: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``x[c, s] = sum_k w_k cube[k, c, s]``: axis 0 of ``cube`` is the receiver."""
+    n_rx = cube.shape[0]
+    flat = cube.reshape(n_rx, -1)
+    return (weights.astype(np.complex64) @ flat).reshape(cube.shape[1:])

@@ -1,0 +1,166 @@
+"""Phase-drift correction over coherent groups of chirps (000 sec. III, eqs. 3-8).
+
+000: a constant range rate makes the phase of a target's range bin advance by
+``omega = 2 pi v T_h / (lambda / 2)`` per chirp (eq. 3, written for the round trip; the
+paper's ``2 pi v_r T_c / lambda_0`` is the one-way form), aliased into ``[-pi, pi)``.
+``L`` evenly spaced hypotheses ``2 pi l / L`` (eq. 5) leave a residual of at most ``pi / L``
+per chirp (eqs. 6-7), so ``N`` chirps stay within ``theta_t`` of each other when
+``L >= pi (N - 1) / theta_t`` (eq. 8). Each hypothesis corrects and coherently sums groups
+of ``N`` chirps; the ``M / N`` groups are summed noncoherently. Applying all ``L``
+hypotheses to a group of ``N`` chirps is a zero-padded ``L``-point FFT over the group.
+
+For accelerating targets (the issue's extension of 000) the groups' hypotheses follow an
+acceleration: group ``g`` at time ``t_g`` uses the rate ``v + a (t_g - t_ref)``, and its
+range bin follows ``rho(t_g)`` (range-bin shifting, 001 sec. VII-A), so one (v, a)
+hypothesis is a noncoherent sum along a parabola through the group maps. Within a group
+the acceleration and migration are kept below the coherence tolerance by the choice of
+``N`` (:func:`group_length`).
+
+Axis order: range-time data ``(n_chirps, n_range)``; group maps ``(group, hypothesis, range)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.fft
+from numpy.lib.stride_tricks import as_strided
+
+from radar.parallel import parallel_map
+from radar.profile import RadarProfile
+
+
+def hypotheses_needed(n: int, theta_t: float = math.pi / 2) -> int:
+    """Eq. 8: ``L >= pi (N - 1) / theta_t`` phase hypotheses for groups of ``N`` chirps."""
+    return max(1, math.ceil(math.pi * (n - 1) / theta_t))
+
+
+def group_spectra(range_time: np.ndarray, n: int, n_hyp: int) -> np.ndarray:
+    """``|sum_c S[c, r] exp(-j 2 pi l c / L)|^2`` per group: shape (groups, L, n_range).
+
+    ``range_time`` is ``S[c, r]`` (chirps along axis 0); the trailing chirps that do not
+    fill a group are dropped.
+    """
+    m = range_time.shape[0] // n
+    blocks = range_time[: m * n].reshape(m, n, -1)
+    z = scipy.fft.fft(blocks, n=n_hyp, axis=1, workers=1)
+    return z.real**2 + z.imag**2
+
+
+def phase_drift_search(range_time: np.ndarray, n: int, n_hyp: int | None = None,
+                       theta_t: float = math.pi / 2) -> tuple[np.ndarray, int]:
+    """000's phase correction for one constant rate: best composite range spectrum.
+
+    Returns ``(composite, l)``: the noncoherent sum over groups of the hypothesis ``l``
+    whose composite spectrum has the highest peak (000 sec. III, last paragraph).
+    """
+    n_hyp = hypotheses_needed(n, theta_t) if n_hyp is None else n_hyp
+    p = group_spectra(range_time, n, n_hyp)
+    composite = p.sum(axis=0)  # (L, n_range)
+    best = int(np.argmax(composite.max(axis=1)))
+    return composite[best], best
+
+
+def group_length(profile: RadarProfile, accel_max: float, rate_max: float) -> int:
+    """Largest power-of-two group (chirps) within the coherence tolerances.
+
+    Quadratic phase over a group ``pi a T_g^2 / (2 lambda) <= pi / 2`` (the eq. 7
+    tolerance ``theta_t = pi / 2``) and migration ``rate_max T_g <= range_bin``.
+    """
+    t_phase = math.sqrt(profile.wavelength / max(accel_max, 1e-9))
+    t_mig = profile.range_bin / max(rate_max, 1e-9)
+    n = max(4, int(min(t_phase, t_mig) / profile.chirp_interval))
+    n = 1 << (n.bit_length() - 1)
+    return int(min(n, profile.chirps_per_dwell // 4))
+
+
+def accel_step(profile: RadarProfile, n: int) -> float:
+    """Fine acceleration grid of :func:`accel_search` for groups of ``n`` chirps: a rate
+    drift of one fine hypothesis spacing (``rate_span / 2n``) over half the dwell."""
+    return profile.rate_span / (2 * n) / (profile.dwell_time / 2)
+
+
+def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float, float],
+                 accel_max: float, range_window: tuple[float, float], t_ref: float,
+                 n_best: int, workers: int | None = None):
+    """Best (range, rate, acceleration) cells of the grouped noncoherent search.
+
+    Two levels: every (rate, acceleration) hypothesis on the coarse grid of the plain
+    ``N``-point group spectra (``4 n_best`` cells kept per acceleration), then each kept
+    cell re-scored on the fine grid of the eq. 8 spectra (``L = 2N``, half the rate and
+    acceleration steps); the best ``n_best`` per acceleration are returned. Returns ``((range_m, rate_mps, accel_mps2, value), N, groups)``
+    with ``value`` normalised by the noise so that it averages ``groups`` on noise.
+    """
+    n_c, n_s = x.shape
+    rate_max = max(abs(rate_window[0]), abs(rate_window[1])) + accel_max * profile.dwell_time / 2
+    n = group_length(profile, accel_max, rate_max)
+    spec = scipy.fft.fft(x, axis=-1, workers=workers or -1)  # range spectra (chirp, bin)
+    # eq. 8 asks for L >= 2 (N - 1) hypotheses; L = 2N also makes the even bins the plain
+    # N-point group FFT, which the coarse level uses
+    fine = group_spectra(spec, n, 2 * n)  # (G, 2N, n_s)
+    del spec
+    g = fine.shape[0]
+    fine /= float(np.median(fine)) / math.log(2)
+    n_fine = fine.shape[1]
+    coarse = np.ascontiguousarray(fine[:, ::2])  # the plain N-point group FFT
+    span, dr = profile.rate_span, profile.range_bin
+    s_g = (np.arange(g) * n + (n - 1) / 2) * profile.chirp_interval + (
+        t_ref - profile.chirps_per_dwell // 2 * profile.chirp_interval) - t_ref
+    dv = span / n  # coarse rate step: one group Doppler cell
+    da = dv / (profile.dwell_time / 2)
+    accels = np.arange(-accel_max, accel_max + da / 2, da) if accel_max > 0 else np.zeros(1)
+    lo, hi = rate_window
+    rates = np.arange(math.floor(lo / dv), math.ceil(hi / dv) + 1) * dv
+    doppler_shift = profile.f0 / profile.chirp_slope  # beat-frequency range per m/s
+    half_t = profile.dwell_time / 2
+    pad = int(math.ceil((rate_max * half_t + accel_max * half_t**2 / 2
+                         + rate_max * doppler_shift) / dr)) + 2
+    r_axis = np.arange(n_s) * dr
+    inside = (r_axis >= range_window[0] - dr) & (r_axis <= range_window[1] + dr)
+
+    def track(v, a, n_hyp):
+        """Doppler bin and padded range index of every group for rates v, accels a."""
+        v_g = v[..., None] + a[..., None] * s_g
+        l_g = np.rint(v_g / span * n_hyp).astype(np.int64) % n_hyp
+        shift = np.rint((v[..., None] * s_g + a[..., None] * s_g**2 / 2
+                         + v_g * doppler_shift) / dr).astype(np.int64) + pad
+        return l_g, shift
+
+    padded = np.zeros((g, n, n_s + 2 * pad), np.float32)
+    padded[:, :, pad:pad + n_s] = coarse
+    width = n_s + 2 * pad
+    flat = padded.reshape(-1)
+    # rows[i] = flat[i : i + n_s] for any start i: one gather copies a shifted range slice
+    rows = as_strided(flat, shape=(flat.size - n_s + 1, n_s),
+                      strides=(flat.itemsize, flat.itemsize))
+    group_base = (np.arange(g) * n)[None, :]
+    keep = min(4 * n_best, rates.size * n_s)  # coarse cells per acceleration: the straddle
+    # loss of the plain N-point grid (up to 3.9 dB) is recovered on the fine level
+
+    def one_accel(a: float):
+        l_g, shift = track(rates, np.full(rates.size, a), n)
+        start = (group_base + l_g) * width + shift  # (n_v, G)
+        acc = np.zeros((rates.size, n_s), np.float32)
+        for gi in range(g):
+            acc += rows[start[:, gi]]
+        acc[:, ~inside] = 0
+        best = np.argpartition(acc, -keep, axis=None)[-keep:]
+        vi, ri = np.unravel_index(best, acc.shape)
+        return rates[vi], np.full(vi.size, a), ri
+
+    v1, a1, r1 = (np.concatenate(c) for c in zip(*parallel_map(one_accel, accels, workers),
+                                                 strict=True))
+    # fine level: the 3 x 3 half-steps around every coarse cell, on the eq. 8 spectra
+    off_v, off_a = np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5], indexing="ij")
+    v2 = v1[:, None] + off_v.ravel() * dv
+    a2 = np.clip(a1[:, None] + off_a.ravel() * da, -accel_max, accel_max)
+    l_g, shift = track(v2, a2, n_fine)  # (K, 9, G)
+    r_idx = r1[:, None, None] + shift - pad
+    ok = (r_idx >= 0) & (r_idx < n_s)
+    vals = np.where(ok, fine[np.arange(g), l_g, np.clip(r_idx, 0, n_s - 1)], 0.0).sum(-1)
+    best = np.argmax(vals, axis=1)
+    k = np.arange(v2.shape[0])
+    out = (r_axis[r1], v2[k, best], a2[k, best], vals[k, best].astype(float))
+    top = np.argsort(out[3])[::-1][: n_best * accels.size]
+    return tuple(c[top] for c in out), n, g

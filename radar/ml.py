@@ -1,0 +1,170 @@
+"""The maximum-likelihood range estimator of 001 sec. V on range-compressed chirps.
+
+Eq. 10 maximises ``Re sum s g*`` over motion parameters; with the carrier phase unknown the
+detection form is ``|sum s g*|`` (the note after eq. 17). Written out for the signal model
+of CONTRACT.md 2 and expanded to first order in fast time about the chirp centre
+``tau_m``, chirp ``c`` of the model is a tone of frequency ``f_c`` and phase ``phi_c``:
+
+    phi_c = beta t_d tau_m / T_c - beta t_d^2 / (2 T_c) + f0 t_d,     (cycles)
+    f_c   = beta t_d / T_c + (f0 + beta (tau_m - t_d) / T_c) dt_d/dt,
+    t_d   = 2 rho(c T_h + tau_m) / c,
+
+so ``sum_{c,s} s g* = sum_c exp(-j 2 pi phi_c) S_c(f_c)`` where ``S_c`` is chirp ``c``'s
+spectrum with its time origin at ``tau_m``. ``S_c(f)`` is read from a 2x zero-padded FFT by
+10-point Lagrange interpolation (relative error < 1.1e-3, tests/test_ml.py), so one hypothesis
+costs ``O(n_chirps)`` instead of ``O(n_chirps n_samples)``. The neglected second-order
+term (the range moving during one chirp, ``beta rho' T_c^2 / c`` cycles) costs under
+0.1 dB at 50 m/s for the radarlog77 chirp.
+
+The statistic ``|sum s g*|^2 / (sigma^2 N_c N_s)`` is exponential with unit mean on noise
+and has mean ``1 + SNR_out`` on a matched target, ``SNR_out`` being the clairvoyant output
+SNR of the beam.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+from scipy import optimize
+
+from radar.motion import MotionBasis
+from radar.profile import SPEED_OF_LIGHT, RadarProfile
+
+C = SPEED_OF_LIGHT
+_TAPS = 10
+_OVERSAMPLE = 2
+
+
+def lagrange_weights(t: np.ndarray, taps: int = _TAPS) -> np.ndarray:
+    """Lagrange weights for nodes ``0..taps-1`` at positions ``t`` (...,) -> (..., taps).
+
+    Barycentric form ``w_j = c_j P(t) / (t - j)`` with ``P = prod_i (t - i)``; positions
+    within 1e-9 of a node are nudged off it (an error far below float32).
+    """
+    t = np.asarray(t, dtype=float)
+    t = np.where(np.abs(t - np.rint(t)) < 1e-9, t + 1e-9, t)[..., None]
+    d = t - np.arange(taps)
+    return _BARY[taps] / d * np.prod(d, axis=-1, keepdims=True)
+
+
+_BARY = {n: np.array([(-1.0) ** (n - 1 - j) / (math.factorial(j) * math.factorial(n - 1 - j))
+                      for j in range(n)]) for n in (4, 6, 8, 10, 12)}
+
+
+class ChirpSpectra:
+    """Centred, ``oversample``-times zero-padded range spectra of every chirp of a beam.
+
+    ``spectrum(f)`` returns ``S_c(f_c)`` for one frequency per chirp (Hz), time origin at the
+    chirp's centre sample. Axis order: ``(n_chirps, n_freq)``.
+    """
+
+    def __init__(self, x: np.ndarray, profile: RadarProfile,
+                 oversample: int = _OVERSAMPLE) -> None:
+        n_c, n_s = x.shape
+        self.profile = profile
+        self.n_fft = n_fft = oversample * n_s
+        self.n_samples = n_s
+        spec = scipy.fft.fft(x, n=n_fft, axis=-1, workers=1)
+        spec *= np.exp(1j * np.pi * np.arange(n_fft) * (n_s - 1) / n_fft).astype(np.complex64)
+        self.spec = spec
+        self.bin_hz = profile.sample_rate / n_fft
+        self._rows = np.arange(n_c)
+
+    def spectrum(self, f_hz: np.ndarray, taps: int = _TAPS) -> np.ndarray:
+        """``S_c(f_c)`` for ``f_hz`` of shape ``(n_chirps,)`` or ``(n_chirps, H)``.
+
+        ``taps`` trades accuracy for speed: 10 (default) is good to 1e-3, 6 to about 1e-2,
+        plenty for ranking candidates.
+        """
+        m = np.asarray(f_hz, dtype=float) / self.bin_hz
+        m0 = np.floor(m).astype(np.int64) - (taps // 2 - 1)
+        w = lagrange_weights(m - m0, taps).astype(np.float32)
+        idx = (m0[..., None] + np.arange(taps)) % self.n_fft
+        idx += (self._rows * self.n_fft).reshape((-1,) + (1,) * (idx.ndim - 1))
+        return (self.spec.reshape(-1)[idx] * w).sum(axis=-1)
+
+
+@dataclass(frozen=True)
+class ChirpModel:
+    """Per-chirp phase and beat frequency of a motion hypothesis (this module's docstring)."""
+
+    profile: RadarProfile
+    basis: MotionBasis
+    t_mid: np.ndarray  # (n_chirps,) chirp-centre times
+    tau_mid: float
+
+    @classmethod
+    def for_profile(cls, profile: RadarProfile, basis: MotionBasis) -> ChirpModel:
+        tau_mid = (profile.samples_per_chirp - 1) / 2 * profile.sample_interval
+        t_mid = np.arange(profile.chirps_per_dwell) * profile.chirp_interval + tau_mid
+        return cls(profile, basis, t_mid, tau_mid)
+
+    def design(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.basis.values(self.t_mid)
+
+    def phase_and_beat(self, alpha: np.ndarray, design=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(phi_c mod 1, f_c)`` for parameters ``alpha`` (M+1,) or (H, M+1)."""
+        p = self.profile
+        f, df = self.design() if design is None else design
+        alpha = np.asarray(alpha, dtype=float)
+        rho = alpha @ f.T  # (..., n_chirps)
+        rate = alpha @ df.T
+        td = 2.0 * rho / C
+        dtd = 2.0 * rate / C
+        sl = p.chirp_slope
+        phi = td * (sl * (self.tau_mid - 0.5 * td) + p.f0)
+        phi -= np.floor(phi)
+        beat = sl * td + (p.f0 + sl * (self.tau_mid - td)) * dtd
+        return phi, beat
+
+
+class MatchedFilter:
+    """``|sum s g*|^2 / (sigma^2 N_c N_s)`` over motion hypotheses, on one beam."""
+
+    def __init__(self, spectra: ChirpSpectra, model: ChirpModel, noise_power: float) -> None:
+        self.spectra = spectra
+        self.model = model
+        self._design = model.design()
+        self.scale = 1.0 / (noise_power * model.profile.chirps_per_dwell * spectra.n_samples)
+
+    def statistic(self, alpha: np.ndarray) -> np.ndarray:
+        """Normalised statistic for ``alpha`` (M+1,) -> scalar, or (H, M+1) -> (H,)."""
+        alpha = np.asarray(alpha, dtype=float)
+        phi, beat = self.model.phase_and_beat(alpha, self._design)
+        if alpha.ndim == 1:
+            s = self.spectra.spectrum(beat)
+            mf = np.sum(np.exp(-2j * np.pi * phi) * s)
+        else:
+            s = self.spectra.spectrum(beat.T)  # (n_chirps, H)
+            mf = np.sum(np.exp(-2j * np.pi * phi.T) * s, axis=0)
+        return np.abs(mf) ** 2 * self.scale
+
+    def refine(self, alpha0: np.ndarray, steps: np.ndarray, *, free: np.ndarray | None = None,
+               max_iter: int = 400) -> tuple[np.ndarray, float]:
+        """Local maximum near ``alpha0`` (Nelder-Mead in units of ``steps``).
+
+        ``steps`` are the coherence-bound quantisation (eq. 17) of each parameter, so the
+        start is within the main lobe when it comes from a grid of that spacing. ``free``
+        masks the parameters that move (default all).
+        """
+        alpha0 = np.asarray(alpha0, dtype=float)
+        steps = np.asarray(steps, dtype=float)
+        free = np.ones(alpha0.size, bool) if free is None else np.asarray(free, bool)
+
+        def full(z):
+            a = alpha0.copy()
+            a[free] += z * steps[free]
+            return a
+
+        def cost(z):
+            return -float(self.statistic(full(z)))
+
+        n = int(free.sum())
+        simplex = np.vstack([np.zeros(n), 0.5 * np.eye(n)])
+        res = optimize.minimize(cost, np.zeros(n), method="Nelder-Mead",
+                                options={"initial_simplex": simplex, "xatol": 0.02,
+                                         "fatol": 1e-3, "maxiter": max_iter})
+        return full(res.x), -float(res.fun)

@@ -1,0 +1,382 @@
+"""Camera-cued long-dwell range estimation (papers 000 and 001): ``estimate_range``.
+
+The pipeline for one dwell, every stage on the raw cube:
+
+1. **Cued beam** (000 sec. III-A, eq. 10): maximum-ratio combination toward the cue, with
+   calibration gains when given (:mod:`radar.beamform`).
+2. **Noise floor** from the data: the median of range-spectrum power over a few chirps
+   (robust to targets, spurs and clutter, which are sparse in range).
+3. **Search** over the motion prior, chosen by the cue (``auto``):
+
+   * nearly constant rate (``accel_max`` small by the Lagrange bound, 001 eq. 21): the
+     keystone transform with Doppler folds (:mod:`radar.keystone`), fully coherent over the
+     dwell, one gather and one FFT per fold; for wide rate windows a leading fraction of
+     each chirp is used so the search fits its budget, and the full data is used after;
+   * accelerating targets: coherent groups of chirps with L phase hypotheses each (000
+     eqs. 3-8), the groups' rates following an acceleration hypothesis and their range
+     bins following the trajectory (001 sec. VII-A), combined noncoherently
+     (:mod:`radar.groups`).
+
+4. **ML refinement** (001 sec. V) of the best candidates with the polynomial or PCA motion
+   model on all the data (:mod:`radar.ml`), quantised by the coherence bound (eq. 17).
+5. **Detection**: the refined statistic is exponential on noise, so the threshold for a
+   false-alarm probability ``pfa`` *per dwell* is ``ln(N_eff / pfa)`` with ``N_eff`` the
+   number of independent range x rate (x acceleration) cells searched times a factor for
+   the continuous refinement (calibrated by Monte Carlo, tests/test_range_estimation.py).
+   ``range_std`` and ``range_rate_std`` are the Cramer-Rao bounds of a tone's frequency in
+   fast and slow time at the measured SNR.
+
+The paper's own detectors (slow-time FFT after range-bin shifting, DPT, noncoherent
+integration, spectral entropy) are selectable methods for comparison (:mod:`radar.detectors`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+
+from radar import detectors, groups, keystone
+from radar.beamform import beam_weights, beamform
+from radar.ml import ChirpModel, ChirpSpectra, MatchedFilter
+from radar.parallel import parallel_map
+from radar.motion import MotionBasis, pca_components, polynomial_order
+from radar.profile import SPEED_OF_LIGHT, RadarProfile
+from radar.types import Calibration, Cue, RangeFix, ValidCue
+
+METHODS = ("auto", "keystone", "groups", "ml-pca", "fft", "dpt", "noncoherent", "entropy")
+
+
+@dataclass(frozen=True)
+class RangeSettings:
+    """Tuning of :func:`estimate_range`; every field has a documented default.
+
+    pfa : false-alarm probability per dwell (noise-only cube reported as detected).
+    search_cells : stage-1 budget in range x rate cells; a wider search uses a leading
+        fraction of each chirp (never less than ``min_fraction``).
+    candidates : stage-1 cells refined on all the data.
+    doppler_oversample : Q of the keystone's slow-time spectra.
+    jerk_max_mps3 : bound on ``|rho'''|`` for the Lagrange model-order rule (eq. 21).
+    coherence_min : C_min of the quantisation rule (eq. 17).
+    refine_factor : N_eff multiplier for the continuous refinement (Monte Carlo).
+    pca_accel_noise : q (m^2/s^3) of the NCV model behind ``ml-pca`` (eqs. 25-27).
+    workers : threads for independent folds and groups (None: all cores; 1: serial).
+    """
+
+    pfa: float = 1e-2
+    search_cells: float = 200e6
+    min_fraction: float = 0.5
+    candidates: int = 96
+    doppler_oversample: int = 4
+    jerk_max_mps3: float = 0.0
+    coherence_min: float = 0.5
+    refine_factor: float = 2.0
+    pca_accel_noise: float = 1e-4
+    workers: int | None = None
+
+    def __post_init__(self) -> None:
+        if not 0 < self.pfa < 1:
+            raise ValueError(f"RangeSettings.pfa must be in (0, 1), got {self.pfa}")
+        if not 0 < self.min_fraction <= 1:
+            raise ValueError("RangeSettings.min_fraction must be in (0, 1]")
+        if self.candidates < 1 or self.doppler_oversample < 1:
+            raise ValueError("RangeSettings.candidates and doppler_oversample must be >= 1")
+
+
+# ---- input checks -------------------------------------------------------------------
+def check_cube(cube, profile: RadarProfile) -> None:
+    """Raise ValueError naming the problem with a cube (CONTRACT.md 2-3)."""
+    if not isinstance(cube, np.ndarray):
+        raise ValueError(f"cube must be a numpy array, got {type(cube).__name__}")
+    if cube.dtype != np.complex64:
+        raise ValueError(f"cube must be complex64, got {cube.dtype}")
+    if cube.ndim != 3:
+        raise ValueError(f"cube must have rank 3 (n_rx, n_chirps, n_samples), got shape "
+                         f"{cube.shape}")
+    if cube.shape != profile.cube_shape:
+        raise ValueError(f"cube shape {cube.shape} does not match the profile "
+                         f"{profile.cube_shape}")
+
+
+def _beam(cube, profile, vc: ValidCue, calibration: Calibration | None) -> np.ndarray:
+    x = beamform(cube, beam_weights(profile, vc.u, calibration))
+    if not np.isfinite(x.sum()):
+        raise ValueError("cube contains non-finite values (NaN or Inf)")
+    return x
+
+
+def noise_floor(x: np.ndarray, n_chirps: int = 64) -> float:
+    """Per-sample noise power of a beam from the median range-spectrum power of a few chirps."""
+    rows = x[:: max(1, x.shape[0] // n_chirps)]
+    spec = scipy.fft.fft(rows, axis=-1, workers=1)
+    p = spec.real**2 + spec.imag**2
+    return float(np.median(p) / math.log(2) / x.shape[1])
+
+
+# ---- helpers shared by the search paths ----------------------------------------------
+@dataclass(frozen=True)
+class Geometry:
+    """Times and scales of one dwell."""
+
+    profile: RadarProfile
+    t_ref: float
+    duration: float
+
+    @classmethod
+    def of(cls, profile: RadarProfile) -> Geometry:
+        tau_mid = (profile.samples_per_chirp - 1) / 2 * profile.sample_interval
+        t_ref = profile.chirps_per_dwell // 2 * profile.chirp_interval + tau_mid
+        return cls(profile, t_ref, profile.dwell_time)
+
+
+def _crlb(profile: RadarProfile, snr: float) -> tuple[float, float]:
+    """CRLB of range and rate for a tone at output SNR ``snr`` (linear).
+
+    Frequency of a tone over N samples: var(omega) = 6 / (SNR N^2) (N >> 1). In fast time
+    that is range, ``sigma = sqrt(6) / (2 pi sqrt(SNR)) * range_bin``; in slow time, rate,
+    ``sigma = sqrt(6) / (2 pi sqrt(SNR)) * doppler_bin``.
+    """
+    k = math.sqrt(6.0) / (2 * math.pi * math.sqrt(max(snr, 1e-3)))
+    return k * profile.range_bin, k * profile.doppler_bin
+
+
+def _threshold(n_eff: float, pfa: float) -> float:
+    """Smallest T with P(max of n_eff unit exponentials > T) <= pfa."""
+    return -math.log(-math.expm1(math.log1p(-pfa) / max(n_eff, 1.0)))
+
+
+def _n_eff(profile: RadarProfile, vc: ValidCue, n_accel: float, settings: RangeSettings) -> float:
+    n_range = (vc.range_window[1] - vc.range_window[0]) / profile.range_bin
+    n_rate = (vc.rate_window[1] - vc.rate_window[0]) / profile.doppler_bin
+    return max(n_range, 1.0) * max(n_rate, 1.0) * max(n_accel, 1.0) * settings.refine_factor
+
+
+def accel_cells(profile: RadarProfile, vc: ValidCue, settings: RangeSettings) -> float:
+    """Acceleration cells of the prior at the coherence quantisation (eq. 17)."""
+    if vc.accel_max == 0:
+        return 1.0
+    g = Geometry.of(profile)
+    step = 2 * MotionBasis("poly", 2, g.t_ref, g.duration).quantisation(
+        profile.f0, settings.coherence_min)[2]
+    return 1.0 + 2 * vc.accel_max / 2 / step  # alpha_2 = a / 2
+
+
+def model_order(profile: RadarProfile, vc: ValidCue, settings: RangeSettings) -> int:
+    """Polynomial order by the Lagrange bound (eqs. 21-22) against a phase-level tolerance.
+
+    The ML search needs the model within a quarter wavelength of round-trip phase,
+    ``delta_max = lambda / 16`` of range (pi/4 of phase), so ``M_p = 1`` only for
+    ``accel_max <= lambda / (2 T_m^2)``-ish; otherwise 2, or 3 when the jerk bound asks.
+    """
+    bounds = {2: vc.accel_max, 3: settings.jerk_max_mps3 if vc.accel_max > 0 else 0.0}
+    return polynomial_order(bounds, profile.dwell_time, profile.wavelength / 16, max_order=3)
+
+
+# ---- stage 1: candidates --------------------------------------------------------------
+@dataclass
+class Candidates:
+    """Stage-1 cells as physical hypotheses at ``t_ref``: range, rate, acceleration, value."""
+
+    range_m: np.ndarray
+    rate_mps: np.ndarray
+    accel_mps2: np.ndarray
+    value: np.ndarray
+
+    def top(self, k: int) -> Candidates:
+        o = np.argsort(self.value)[::-1][:k]
+        return Candidates(self.range_m[o], self.rate_mps[o], self.accel_mps2[o], self.value[o])
+
+
+def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
+                         settings: RangeSettings) -> tuple[Candidates, int]:
+    n_c, n_s = x.shape
+    margin = 2 * profile.doppler_bin
+    lo, hi = vc.rate_window[0] - margin, vc.rate_window[1] + margin
+    folds = range(int(keystone.fold_index(lo, profile)), int(keystone.fold_index(hi, profile)) + 1)
+    n_range_full = n_s * (vc.range_window[1] - vc.range_window[0]) / profile.max_range
+    cells = len(folds) * n_c * max(n_range_full, 1.0)
+    fraction = min(1.0, max(settings.min_fraction, settings.search_cells / cells))
+    n_cols = scipy.fft.next_fast_len(int(round(fraction * n_s)))
+    n_cols = min(n_cols, n_s)
+    plan = keystone.KeystonePlan(x, profile, folds, n_cols=n_cols,
+                                 oversample=settings.doppler_oversample, workers=settings.workers)
+    beat_range = keystone.beat_bin_range(np.arange(n_cols), n_cols, profile)
+    t_key = n_c // 2 * profile.chirp_interval  # the keystone's slow-time origin (tau = 0)
+    rows = np.arange(n_c)
+
+    def one_fold(fold: int):
+        rate = keystone.rate_of_row(fold, rows, profile, n_c)
+        ok = np.nonzero((rate >= lo) & (rate <= hi))[0]
+        if ok.size == 0:
+            return np.empty(0), np.empty(0), np.empty(0)
+        fm = plan.fold_map(fold, int(ok[0]), int(ok[-1]) + 1, n_cols)
+        v = keystone.rate_of_row(fold, fm.row, profile, n_c)
+        rho_ref = beat_range - keystone.doppler_range_shift(v, profile) + v * (g.t_ref - t_key)
+        inside = (rho_ref >= vc.range_window[0] - profile.range_bin) & (
+            rho_ref <= vc.range_window[1] + profile.range_bin)
+        val = fm.value
+        peak = np.ones(n_cols, bool)
+        peak[1:] &= val[1:] >= val[:-1]
+        peak[:-1] &= val[:-1] >= val[1:]
+        keep = np.nonzero(inside & peak)[0]
+        best = keep[np.argsort(val[keep])[::-1][:settings.candidates]]
+        return rho_ref[best], v[best], val[best] / (n_c * n_cols)
+
+    ranges, rates, values = zip(*parallel_map(one_fold, folds, settings.workers), strict=True)
+    cand = Candidates(np.concatenate(ranges), np.concatenate(rates),
+                      np.zeros(sum(r.size for r in ranges)), np.concatenate(values))
+    return cand, n_cols
+
+
+# ---- stage 2: refinement on all the data ------------------------------------------------
+def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.ndarray,
+            profile: RadarProfile, rate_halfwidth: float, accel_halfwidth: float) -> np.ndarray:
+    """Each candidate at three ranges and a fan of accelerations, rate scanned by an FFT.
+
+    Near a hypothesis the matched filter is, to first order, a DTFT over chirps in the rate
+    error and a chirp in the acceleration error (the beat frequency barely moves), so the
+    per-chirp products ``y_c`` are computed once per range offset. Their residual Doppler is
+    inside the stage-1 cell, so ``y`` is summed over blocks of ``D`` chirps first (a boxcar
+    whose loss at the cell edge is under 0.5 dB), dechirped for each acceleration offset
+    (spaced by the eq. 17 tolerance, covering ``accel_halfwidth``), and one zero-padded FFT
+    covers the rate cell ``rate_halfwidth`` at a quarter-bin spacing. Returns the best
+    parameter vector of every candidate, (K, M+1).
+    """
+    order = basis.order
+    n_c = profile.chirps_per_dwell
+    k = len(cand.value)
+    fan = order >= 2  # perturb along basis function 2 (the quadratic or first PCA mode)
+    f_design = mf._design[0]
+    alpha = np.repeat(seed_parameters(basis, f_design, mf.model.t_mid, cand)[:, None], 3, axis=1)
+    alpha[:, :, 0] += np.array([-1.0, 0.0, 1.0]) * 2 * steps[0]
+    flat = alpha.reshape(-1, order + 1)
+    phi, beat = mf.model.phase_and_beat(flat, mf._design)  # (H, n_c)
+    y = np.exp(-2j * np.pi * phi).astype(np.complex64) * mf.spectra.spectrum(beat.T, taps=6).T
+    # the fan spans the acceleration half-width, mapped onto basis function 2's scale
+    t_half = profile.dwell_time / 2
+    f2 = f_design[:, 2] if fan else np.zeros(n_c)
+    f2_span = float(np.ptp(f2)) or 1.0
+    width2 = accel_halfwidth * t_half**2 / 2 / (f2_span / 4) if fan else 0.0
+    n_a = int(math.ceil(width2 / steps[2])) if fan else 0
+    d2 = np.arange(-n_a, n_a + 1) * (steps[2] if fan else 0.0)  # offsets of alpha_2
+    # residual Doppler of the cell, in cycles per chirp; block-sum by D within a quarter cycle
+    nu_max = (rate_halfwidth + accel_halfwidth * t_half + 2 * profile.doppler_bin) / (
+        profile.rate_span)
+    dec = 1 << max(0, min(int(math.log2(max(0.25 / nu_max, 1.0))), int(math.log2(n_c // 64))))
+    f2b = f2.reshape(-1, dec).mean(axis=1)
+    y = y.reshape(y.shape[0], -1, dec).sum(axis=-1)
+    chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b)
+    z = y[:, None, :] * chirp[None, :, :]  # (H, n_a, n_blocks)
+    pad = 4 * n_c // dec
+    spec = scipy.fft.fft(z, n=pad, axis=-1, workers=1)
+    half = int(math.ceil((rate_halfwidth / profile.rate_span + 1 / n_c) * pad * dec))
+    m = np.arange(-half, half + 1)
+    vals = (np.abs(spec[..., m % pad]) ** 2).reshape(k, -1)
+    off, ai, mi = np.unravel_index(np.argmax(vals, axis=1), (3, d2.size, m.size))
+    out = alpha[np.arange(k), off].copy()
+    out[:, 1] += m[mi] / (pad * dec) * profile.rate_span
+    if fan:
+        out[:, 2] += d2[ai]
+    return out
+
+
+def seed_parameters(basis: MotionBasis, f_design: np.ndarray, t: np.ndarray,
+                    cand: Candidates) -> np.ndarray:
+    """Basis coefficients of each candidate's trajectory ``r + v s + a s^2 / 2``, (K, M+1).
+
+    For the polynomial basis they are read off; for the PCA basis the trajectory is
+    projected onto it by least squares over the chirp times.
+    """
+    k = len(cand.value)
+    alpha = np.zeros((k, basis.order + 1))
+    if basis.kind == "poly":
+        alpha[:, 0], alpha[:, 1] = cand.range_m, cand.rate_mps
+        if basis.order >= 2:
+            alpha[:, 2] = cand.accel_mps2 / 2
+        return alpha
+    s = t - basis.t_ref
+    traj = cand.range_m[:, None] + cand.rate_mps[:, None] * s + cand.accel_mps2[:, None] * s**2 / 2
+    sol, *_ = np.linalg.lstsq(f_design, traj.T, rcond=None)
+    return sol.T
+
+
+def _refine(x, profile: RadarProfile, cand: Candidates, basis: MotionBasis, noise: float,
+            settings: RangeSettings, rate_halfwidth: float,
+            accel_halfwidth: float) -> tuple[np.ndarray, float]:
+    """Best ML fit among the candidates: screen them all, then Nelder-Mead on the best."""
+    spectra = ChirpSpectra(x, profile)
+    mf = MatchedFilter(spectra, ChirpModel.for_profile(profile, basis), noise)
+    steps = basis.quantisation(profile.f0, settings.coherence_min)
+    steps[0] = profile.range_bin / 4  # detection coherence: the constant is set by range
+    screened = _screen(mf, cand, basis, steps, profile, rate_halfwidth, accel_halfwidth)
+    vals = mf.statistic(screened)
+    return mf.refine(screened[int(np.argmax(vals))], steps)
+
+
+def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
+                   calibration: Calibration | None = None, method: str = "auto",
+                   settings: RangeSettings | None = None) -> RangeFix:
+    """Range and range rate of the target in the cued direction (CONTRACT.md 3).
+
+    Never raises on a well-formed cube: no target is ``detected=False``. Raises ValueError
+    for a malformed cube (dtype, rank, shape against the profile, non-finite values), a cue
+    that is not finite or outside the field of view, bad windows, or an unknown method.
+    """
+    if not isinstance(profile, RadarProfile):
+        raise ValueError("profile must be a RadarProfile")
+    check_cube(cube, profile)
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
+    settings = settings or RangeSettings()
+    vc = cue.validated(profile)
+    x = _beam(cube, profile, vc, calibration)
+    noise = noise_floor(x)
+    g = Geometry.of(profile)
+    if method in detectors.PAPER_METHODS:
+        return detectors.estimate(method, x, profile, vc, g.t_ref, noise, settings.pfa)
+    order = model_order(profile, vc, settings)
+    search = method if method in ("keystone", "groups") else (
+        "keystone" if order == 1 else "groups")
+    if search == "keystone":
+        cand, n_cols = _keystone_candidates(x, profile, vc, g, settings)
+        accel_halfwidth, rate_halfwidth = 0.0, profile.doppler_bin / 2
+        label = "keystone" + ("" if n_cols == profile.samples_per_chirp else
+                              f"[{n_cols}/{profile.samples_per_chirp}]")
+    else:
+        (rr, vv, aa, val), n, n_groups = groups.accel_search(
+            x, profile, vc.rate_window, vc.accel_max, vc.range_window, g.t_ref,
+            settings.candidates // 2, settings.workers)
+        cand = Candidates(rr, vv, aa, val)
+        # the stage-1 cell is a diamond in (rate, acceleration): a grid point can be off by a
+        # whole step along its diagonal, so the screen spans a full step each way
+        accel_halfwidth = groups.accel_step(profile, n)
+        rate_halfwidth = profile.rate_span / (2 * n)
+        label = f"groups[{n_groups}x{n}]"
+    n_accel = accel_cells(profile, vc, settings)
+    if cand.value.size == 0:
+        return RangeFix(False, math.nan, math.nan, g.t_ref, -math.inf, math.inf, math.inf,
+                        label)
+    cand = cand.top(settings.candidates * (4 if search == "groups" else 1))
+    if method == "ml-pca":
+        n_pca = pca_components(g.duration, profile.f0, settings.pca_accel_noise,
+                               settings.coherence_min)
+        basis = MotionBasis("pca-ncv", 1 + max(1, n_pca), g.t_ref, g.duration)
+        label = f"{label}+ml-pca{n_pca}"
+    else:
+        basis = MotionBasis("poly", order, g.t_ref, g.duration)
+        label = f"{label}+ml-poly{order}"
+    alpha, stat = _refine(x, profile, cand, basis, noise, settings, rate_halfwidth,
+                          accel_halfwidth)
+    thr = _threshold(_n_eff(profile, vc, n_accel, settings), settings.pfa)
+    snr = max(stat - 1.0, 1e-3)
+    range_std, rate_std = _crlb(profile, snr)
+    h = 1e-3
+    f, df = basis.values(np.array([g.t_ref, g.t_ref - h, g.t_ref + h]))
+    return RangeFix(
+        detected=bool(stat > thr), range=float(f[0] @ alpha), range_rate=float(df[0] @ alpha),
+        t_ref=g.t_ref, snr_db=10 * math.log10(snr), range_std=range_std,
+        range_rate_std=rate_std, method=label, accel=float((df[2] - df[1]) @ alpha / (2 * h)),
+        threshold_db=10 * math.log10(thr))
+

@@ -1,0 +1,135 @@
+"""Messages of the radar layer (CONTRACT.md 3): cues in, fixes out, calibrations.
+
+Constructors do not raise on odd values (a cue with a NaN bearing is a well-formed object
+that the estimators refuse with a ValueError naming the problem); :meth:`Cue.validated`
+does the checking against a profile.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from frames import direction_from_az_el
+from radar.profile import RadarProfile
+
+
+def _window(win, name: str, lo_limit: float, hi_limit: float) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in win)
+    except (TypeError, ValueError):
+        raise ValueError(f"Cue.{name} must be a (min, max) pair, got {win!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"Cue.{name} must be finite, got {win!r}")
+    if not lo < hi:
+        raise ValueError(f"Cue.{name} must have min < max, got {win!r}")
+    lo, hi = max(lo, lo_limit), min(hi, hi_limit)
+    if not lo < hi:
+        raise ValueError(f"Cue.{name} {win!r} lies outside the profile's span "
+                         f"[{lo_limit:g}, {hi_limit:g}]")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class Cue:
+    """Where to look: a body-frame bearing (rad) and optional priors from a track.
+
+    ``range_window`` (m) and ``rate_window`` (m/s) bound the target over the whole dwell;
+    ``accel_max`` bounds ``|d^2 rho / dt^2|`` (m/s^2). ``None`` means the profile's span:
+    ``[0, max_range)`` for range, ``+-profile.max_rate_mps`` for rate, and a nearly
+    constant velocity (no acceleration search) for ``accel_max``.
+    """
+
+    az: float
+    el: float
+    range_window: tuple[float, float] | None = None
+    rate_window: tuple[float, float] | None = None
+    accel_max: float | None = None
+
+    def validated(self, profile: RadarProfile) -> ValidCue:
+        """Check against ``profile``; raise ValueError naming the problem."""
+        for name in ("az", "el"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise ValueError(f"Cue.{name} must be a number (rad), got {v!r}")
+            if not math.isfinite(v):
+                raise ValueError(f"Cue.{name} must be finite, got {v!r}")
+        u_body = direction_from_az_el(self.az, self.el)
+        u = profile.mounting_matrix.T @ u_body  # radar frame
+        off = math.degrees(math.acos(max(-1.0, min(1.0, float(u[0])))))
+        if off > profile.field_of_view_deg / 2:
+            raise ValueError(f"Cue direction is {off:.1f} deg off boresight, outside the "
+                             f"radar's {profile.field_of_view_deg:g} deg field of view")
+        rng = (0.0, profile.max_range) if self.range_window is None else _window(
+            self.range_window, "range_window", 0.0, profile.max_range)
+        rate = (-profile.max_rate_mps, profile.max_rate_mps) if self.rate_window is None else (
+            _window(self.rate_window, "rate_window", -math.inf, math.inf))
+        if self.accel_max is None:
+            accel = 0.0
+        else:
+            accel = float(self.accel_max)
+            if not math.isfinite(accel) or accel < 0:
+                raise ValueError(f"Cue.accel_max must be finite and >= 0, got {self.accel_max!r}")
+        return ValidCue(u=u, range_window=rng, rate_window=rate, accel_max=accel)
+
+
+@dataclass(frozen=True)
+class ValidCue:
+    """A cue checked against a profile: radar-frame direction and numeric windows."""
+
+    u: np.ndarray
+    range_window: tuple[float, float]
+    rate_window: tuple[float, float]
+    accel_max: float
+
+
+@dataclass(frozen=True)
+class RangeFix:
+    """Result of :func:`radar.estimate_range` (CONTRACT.md 3).
+
+    ``range`` and ``range_rate`` are at ``t_ref`` (s after dwell start); ``snr_db`` is the
+    output SNR after all integration over the noise floor estimated from the data; the
+    standard deviations are Cramer-Rao bounds at that SNR. ``accel`` is the fitted range
+    acceleration when the motion model had one (else 0). ``method`` names what ran.
+    """
+
+    detected: bool
+    range: float
+    range_rate: float
+    t_ref: float
+    snr_db: float
+    range_std: float
+    range_rate_std: float
+    method: str
+    accel: float = 0.0
+    threshold_db: float = math.nan
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Per-channel complex gains ``g_k`` of the receive chains (CONTRACT.md 2).
+
+    The measured channel ``k`` is ``g_k`` times the ideal one; :meth:`apply` divides them
+    out. Gains are normalised to unit mean magnitude unless told otherwise.
+    """
+
+    gains: np.ndarray
+
+    def __post_init__(self) -> None:
+        g = np.asarray(self.gains, dtype=complex).ravel()
+        if g.size == 0 or not np.all(np.isfinite(g)) or np.any(np.abs(g) == 0):
+            raise ValueError("Calibration.gains must be finite and non-zero")
+        g = g.copy()
+        g.setflags(write=False)
+        object.__setattr__(self, "gains", g)
+
+    def check(self, profile: RadarProfile) -> None:
+        if self.gains.size != profile.n_rx:
+            raise ValueError(f"calibration has {self.gains.size} gains for a "
+                             f"{profile.n_rx}-channel profile")
+
+    def apply(self, cube: np.ndarray) -> np.ndarray:
+        """The cube with the channel gains removed (a new array)."""
+        return (cube / self.gains[:, None, None]).astype(cube.dtype)
