@@ -51,6 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT")
     run.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL")
     run.set_defaults(func=_run)
+    from sim import curves
+
+    cur = sub.add_parser("curves", help="reproduce the papers' range-estimation figures",
+                         description=curves.__doc__.split("\n\n")[0])
+    curves.build_parser(cur)
+    cur.set_defaults(func=curves.run)
     return ap
 
 

@@ -28,7 +28,7 @@ import scipy.fft
 from numpy.lib.stride_tricks import as_strided
 
 from radar.parallel import parallel_map
-from radar.profile import RadarProfile
+from radar.profile import SPEED_OF_LIGHT, RadarProfile
 
 
 def hypotheses_needed(n: int, theta_t: float = math.pi / 2) -> int:
@@ -93,7 +93,16 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     with ``value`` normalised by the noise so that it averages ``groups`` on noise.
     """
     n_c, n_s = x.shape
-    rate_max = max(abs(rate_window[0]), abs(rate_window[1])) + accel_max * profile.dwell_time / 2
+    # the window's centre rate migrates the target the most: remove that migration
+    # coherently (a per-chirp fast-time ramp moves every range bin, phase intact), so groups
+    # and range-bin shifts only handle the residual rate
+    v_ref = 0.5 * (rate_window[0] + rate_window[1])
+    t_c = (np.arange(n_c) - n_c // 2) * profile.chirp_interval  # chirp times about t_ref
+    if v_ref != 0.0:
+        shift_hz = 2 * profile.chirp_slope * v_ref * t_c / SPEED_OF_LIGHT
+        ramp = np.exp(-2j * np.pi * np.outer(shift_hz, np.arange(n_s) * profile.sample_interval))
+        x = x * ramp.astype(np.complex64)
+    rate_max = 0.5 * (rate_window[1] - rate_window[0]) + accel_max * profile.dwell_time / 2
     n = group_length(profile, accel_max, rate_max)
     spec = scipy.fft.fft(x, axis=-1, workers=workers or -1)  # range spectra (chirp, bin)
     # eq. 8 asks for L >= 2 (N - 1) hypotheses; L = 2N also makes the even bins the plain
@@ -114,8 +123,9 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     rates = np.arange(math.floor(lo / dv), math.ceil(hi / dv) + 1) * dv
     doppler_shift = profile.f0 / profile.chirp_slope  # beat-frequency range per m/s
     half_t = profile.dwell_time / 2
+    v_abs = max(abs(rate_window[0]), abs(rate_window[1])) + accel_max * half_t
     pad = int(math.ceil((rate_max * half_t + accel_max * half_t**2 / 2
-                         + rate_max * doppler_shift) / dr)) + 2
+                         + v_abs * doppler_shift) / dr)) + 2
     r_axis = np.arange(n_s) * dr
     inside = (r_axis >= range_window[0] - dr) & (r_axis <= range_window[1] + dr)
 
@@ -123,7 +133,7 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
         """Doppler bin and padded range index of every group for rates v, accels a."""
         v_g = v[..., None] + a[..., None] * s_g
         l_g = np.rint(v_g / span * n_hyp).astype(np.int64) % n_hyp
-        shift = np.rint((v[..., None] * s_g + a[..., None] * s_g**2 / 2
+        shift = np.rint(((v[..., None] - v_ref) * s_g + a[..., None] * s_g**2 / 2
                          + v_g * doppler_shift) / dr).astype(np.int64) + pad
         return l_g, shift
 

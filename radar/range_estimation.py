@@ -19,10 +19,12 @@ The pipeline for one dwell, every stage on the raw cube:
 
 4. **ML refinement** (001 sec. V) of the best candidates with the polynomial or PCA motion
    model on all the data (:mod:`radar.ml`), quantised by the coherence bound (eq. 17).
-5. **Detection**: the refined statistic is exponential on noise, so the threshold for a
-   false-alarm probability ``pfa`` *per dwell* is ``ln(N_eff / pfa)`` with ``N_eff`` the
-   number of independent range x rate (x acceleration) cells searched times a factor for
-   the continuous refinement (calibrated by Monte Carlo, tests/test_range_estimation.py).
+5. **Detection**: the refined statistic is a unit exponential on noise for a fixed
+   hypothesis; its maximum over the search is fitted by a Gumbel law whose location is
+   ``ln(cells)`` plus an offset (``NULL_FITS``, Monte Carlo), ``cells`` being the
+   independent range x rate (x acceleration) cells of the cue's windows. The threshold is
+   that law's ``1 - pfa`` quantile, ``pfa`` being the false-alarm probability *per dwell*
+   (default 1 %).
    ``range_std`` and ``range_rate_std`` are the Cramer-Rao bounds of a tone's frequency in
    fast and slow time at the measured SNR.
 
@@ -60,9 +62,10 @@ class RangeSettings:
     doppler_oversample : Q of the keystone's slow-time spectra.
     jerk_max_mps3 : bound on ``|rho'''|`` for the Lagrange model-order rule (eq. 21).
     coherence_min : C_min of the quantisation rule (eq. 17).
-    refine_factor : N_eff multiplier for the continuous refinement (Monte Carlo).
     pca_accel_noise : q (m^2/s^3) of the NCV model behind ``ml-pca`` (eqs. 25-27).
     workers : threads for independent folds and groups (None: all cores; 1: serial).
+    null_fits : per-search ``(offset, scale)`` of the noise-maximum law, overriding
+        ``NULL_FITS`` (fit them for a new profile with ``sim.campaign.calibrate_null``).
     """
 
     pfa: float = 1e-2
@@ -72,9 +75,9 @@ class RangeSettings:
     doppler_oversample: int = 4
     jerk_max_mps3: float = 0.0
     coherence_min: float = 0.5
-    refine_factor: float = 2.0
     pca_accel_noise: float = 1e-4
     workers: int | None = None
+    null_fits: dict | None = None
 
     def __post_init__(self) -> None:
         if not 0 < self.pfa < 1:
@@ -101,8 +104,10 @@ def check_cube(cube, profile: RadarProfile) -> None:
 
 
 def _beam(cube, profile, vc: ValidCue, calibration: Calibration | None) -> np.ndarray:
-    x = beamform(cube, beam_weights(profile, vc.u, calibration))
-    if not np.isfinite(x.sum()):
+    with np.errstate(invalid="ignore", over="ignore"):
+        x = beamform(cube, beam_weights(profile, vc.u, calibration))
+        total = x.sum()
+    if not np.isfinite(total):
         raise ValueError("cube contains non-finite values (NaN or Inf)")
     return x
 
@@ -142,15 +147,27 @@ def _crlb(profile: RadarProfile, snr: float) -> tuple[float, float]:
     return k * profile.range_bin, k * profile.doppler_bin
 
 
-def _threshold(n_eff: float, pfa: float) -> float:
-    """Smallest T with P(max of n_eff unit exponentials > T) <= pfa."""
-    return -math.log(-math.expm1(math.log1p(-pfa) / max(n_eff, 1.0)))
+#: Gumbel fits of the refined statistic's maximum over noise-only dwells, per search:
+#: location ``ln(cells) + offset`` and ``scale``. Fitted to 64 radarlog77 noise dwells each
+#: (keystone at +-5.8 and +-50 m/s: offsets 1.68 and 1.50, scales 1.34 and 1.40; groups at
+#: +-2.9 m/s, |a| <= 2.8: -0.71, 1.60). The refinement's local maximisation makes a cell
+#: worth more than one exponential and widens the tail; a grouped search visits fewer
+#: independent acceleration cells than the eq. 17 count. tests/test_range_estimation.py
+#: re-checks the false-alarm rate.
+NULL_FITS = {"keystone": (1.6, 1.37), "groups": (-0.7, 1.6)}
 
 
-def _n_eff(profile: RadarProfile, vc: ValidCue, n_accel: float, settings: RangeSettings) -> float:
+def _threshold(cells: float, pfa: float, search: str, fits: dict | None = None) -> float:
+    """``T`` with ``P(max > T) = pfa`` for the fitted Gumbel of ``search`` over ``cells``."""
+    offset, scale = (fits or {}).get(search, NULL_FITS[search])
+    return math.log(max(cells, 1.0)) + offset + scale * -math.log(-math.log1p(-pfa))
+
+
+def _cells(profile: RadarProfile, vc: ValidCue, n_accel: float) -> float:
+    """Independent range x rate (x acceleration) cells of the cue's windows."""
     n_range = (vc.range_window[1] - vc.range_window[0]) / profile.range_bin
     n_rate = (vc.rate_window[1] - vc.rate_window[0]) / profile.doppler_bin
-    return max(n_range, 1.0) * max(n_rate, 1.0) * max(n_accel, 1.0) * settings.refine_factor
+    return max(n_range, 1.0) * max(n_rate, 1.0) * max(n_accel, 1.0)
 
 
 def accel_cells(profile: RadarProfile, vc: ValidCue, settings: RangeSettings) -> float:
@@ -258,7 +275,9 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     t_half = profile.dwell_time / 2
     f2 = f_design[:, 2] if fan else np.zeros(n_c)
     f2_span = float(np.ptp(f2)) or 1.0
-    width2 = accel_halfwidth * t_half**2 / 2 / (f2_span / 4) if fan else 0.0
+    # an acceleration error da bends the range by da t_half^2 / 2 across the dwell; along f_2
+    # the same bend is d_alpha2 * ptp(f_2)
+    width2 = accel_halfwidth * t_half**2 / 2 / f2_span if fan else 0.0
     n_a = int(math.ceil(width2 / steps[2])) if fan else 0
     d2 = np.arange(-n_a, n_a + 1) * (steps[2] if fan else 0.0)  # offsets of alpha_2
     # residual Doppler of the cell, in cycles per chirp; block-sum by D within a quarter cycle
@@ -369,7 +388,7 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
         label = f"{label}+ml-poly{order}"
     alpha, stat = _refine(x, profile, cand, basis, noise, settings, rate_halfwidth,
                           accel_halfwidth)
-    thr = _threshold(_n_eff(profile, vc, n_accel, settings), settings.pfa)
+    thr = _threshold(_cells(profile, vc, n_accel), settings.pfa, search, settings.null_fits)
     snr = max(stat - 1.0, 1e-3)
     range_std, rate_std = _crlb(profile, snr)
     h = 1e-3

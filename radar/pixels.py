@@ -1,0 +1,166 @@
+"""Pixel detection in range-Doppler images and the spur map (002 sec. 2).
+
+002 finds objects as Shi-Tomasi corners (sec. 2.3, eqs. 3-5: the smaller eigenvalue of the
+windowed structure tensor of the image) because a plain threshold detects one object many
+times. OpenCV's ``goodFeaturesToTrack`` is that detector; here it runs on the float32 dB
+image. Its ``qualityLevel`` is relative to the strongest corner of the image, so on its own
+it is not a constant-false-alarm detector: a strong spur or a near target hides a weak one.
+Two things make it one here. Corners are looked for only outside the spur map (the mask
+argument), and a corner is kept only where the pixel power clears a noise-referenced
+threshold set for a false-alarm probability per image (the image's noise floor and its
+chi-square law, :mod:`radar.rd_image`). Neighbouring corners of one object (within
+``cluster_radius`` pixels, rate axis circular) merge into one detection at the strongest
+pixel, whose range and rate are refined to a fraction of a bin by parabolic interpolation of
+the log power.
+
+The spur map (sec. 2.5): corners over a series of static frames (no movers, so whatever is
+there is a spur), each frame's corner image dilated because corners wiggle, counted per
+pixel, and kept above a frequency threshold. Detections inside the map are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage, stats
+
+from radar.rd_image import RangeDopplerImage
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One object in a range-Doppler image (CONTRACT.md 3).
+
+    ``range`` (m) is corrected for the intra-chirp Doppler offset with the (folded)
+    ``range_rate`` (m/s); ``row``/``col`` are the peak pixel; ``snr_db`` the peak pixel's
+    power over the mean noise pixel.
+    """
+
+    range: float
+    range_rate: float
+    snr_db: float
+    row: int
+    col: int
+
+
+def _corners(db: np.ndarray, mask: np.ndarray | None, max_corners: int, quality_level: float,
+             min_distance: float, block_size: int) -> np.ndarray:
+    """Shi-Tomasi corners as integer ``(row, col)`` pairs, (K, 2)."""
+    m = None if mask is None else mask.astype(np.uint8)
+    pts = cv2.goodFeaturesToTrack(db, maxCorners=max_corners, qualityLevel=quality_level,
+                                  minDistance=min_distance, mask=m, blockSize=block_size,
+                                  useHarrisDetector=False)
+    if pts is None:
+        return np.zeros((0, 2), int)
+    xy = np.rint(pts.reshape(-1, 2)).astype(int)
+    return np.column_stack([np.clip(xy[:, 1], 0, db.shape[0] - 1),
+                            np.clip(xy[:, 0], 0, db.shape[1] - 1)])
+
+
+@dataclass(frozen=True)
+class SpurMap:
+    """Pixels where corners recur in static frames (002 sec. 2.5, Fig. 14)."""
+
+    mask: np.ndarray  # bool (n_rates, n_ranges)
+    counts: np.ndarray  # int, frames in which each (dilated) pixel held a corner
+    n_frames: int
+
+    @classmethod
+    def from_images(cls, images: Sequence[RangeDopplerImage], *, min_fraction: float = 0.25,
+                    dilate: int = 1, snr_threshold_db: float = 6.0, max_corners: int = 500,
+                    quality_level: float = 0.01, min_distance: float = 3.0,
+                    block_size: int = 3) -> SpurMap:
+        """Count corners over ``images`` (static frames); keep pixels seen in at least
+        ``min_fraction`` of them. ``dilate`` is the dilation radius in pixels; only corners
+        whose pixel clears ``snr_threshold_db`` count (noise corners are not spurs)."""
+        images = list(images)
+        if not images:
+            raise ValueError("SpurMap.from_images needs at least one image")
+        if not 0 < min_fraction <= 1:
+            raise ValueError(f"min_fraction must be in (0, 1], got {min_fraction}")
+        shape = images[0].power.shape
+        counts = np.zeros(shape, np.int32)
+        kernel = np.ones((2 * dilate + 1, 2 * dilate + 1), np.uint8)
+        thr = 10 ** (snr_threshold_db / 10)
+        for img in images:
+            if img.power.shape != shape:
+                raise ValueError("all spur-map images must have the same shape")
+            rc = _corners(img.db(), None, max_corners, quality_level, min_distance, block_size)
+            rc = rc[img.snr[rc[:, 0], rc[:, 1]] > thr] if rc.size else rc
+            hit = np.zeros(shape, np.uint8)
+            hit[rc[:, 0], rc[:, 1]] = 1
+            counts += cv2.dilate(hit, kernel).astype(np.int32)
+        return cls(counts >= math.ceil(min_fraction * len(images)), counts, len(images))
+
+    def contains(self, row: int, col: int) -> bool:
+        return bool(self.mask[row, col])
+
+
+def _parabolic(lm1: float, l0: float, lp1: float) -> float:
+    """Vertex offset of a parabola through three log-power samples, in [-0.5, 0.5]."""
+    den = lm1 - 2 * l0 + lp1
+    return 0.0 if den >= 0 else float(np.clip(0.5 * (lm1 - lp1) / den, -0.5, 0.5))
+
+
+def detect_targets(image: RangeDopplerImage, spur_map: SpurMap | None = None, *,
+                   pfa: float = 1e-3, snr_threshold_db: float | None = None,
+                   max_corners: int = 500,
+                   quality_level: float = 0.001, min_distance: float = 2.0, block_size: int = 3,
+                   cluster_radius: int = 3) -> list[Detection]:
+    """Objects in ``image`` (module docstring), strongest first.
+
+    The threshold is ``snr_threshold_db`` if given, else the power that noise pixels (their
+    chi-square law) exceed with probability ``pfa`` anywhere in the image. Ranges are
+    corrected by the image's ``coupling_s * rate`` (000 eq. 1) with the folded rate.
+    """
+    if not 0 < pfa < 1:
+        raise ValueError(f"pfa must be in (0, 1), got {pfa}")
+    snr = image.snr
+    n_pix = snr.size
+    if snr_threshold_db is None:
+        thr = float(stats.gamma.isf(pfa / n_pix, image.dof)) / image.dof
+    else:
+        thr = 10 ** (snr_threshold_db / 10)
+    allowed = None if spur_map is None else ~spur_map.mask
+    if spur_map is not None and spur_map.mask.shape != snr.shape:
+        raise ValueError("spur map and image shapes differ")
+    rc = _corners(image.db(), allowed, max_corners, quality_level, min_distance, block_size)
+    # a corner sits on an object's flank or peak: look at its neighbourhood's maximum
+    local = ndimage.maximum_filter(snr, size=3, mode=("wrap", "nearest"))
+    rc = rc[local[rc[:, 0], rc[:, 1]] > thr] if rc.size else rc
+    if rc.size == 0:
+        return []
+    # cluster corners of one object: connected pixels above half the threshold, dilated
+    hot = np.zeros(snr.shape, bool)
+    hot[rc[:, 0], rc[:, 1]] = True
+    hot = ndimage.binary_dilation(hot, iterations=cluster_radius)
+    labels, n = ndimage.label(hot)
+    # the rate axis is circular: merge labels that touch across the wrap
+    first, last = labels[0], labels[-1]
+    for a, b in zip(first[(first > 0) & (last > 0)], last[(first > 0) & (last > 0)],
+                    strict=True):
+        labels[labels == b] = a
+    out = []
+    logp = np.log(np.maximum(image.power, 1e-30))
+    n_r, n_c = snr.shape
+    for lab in np.unique(labels[rc[:, 0], rc[:, 1]]):
+        region = labels == lab
+        masked = np.where(region, snr, -np.inf)
+        if allowed is not None:
+            masked = np.where(allowed, masked, -np.inf)
+        r, c = np.unravel_index(int(np.argmax(masked)), snr.shape)
+        if snr[r, c] <= thr or (spur_map is not None and spur_map.mask[r, c]):
+            continue
+        dr = _parabolic(logp[(r - 1) % n_r, c], logp[r, c], logp[(r + 1) % n_r, c])
+        dc = 0.0 if c in (0, n_c - 1) else _parabolic(logp[r, c - 1], logp[r, c],
+                                                       logp[r, c + 1])
+        rate = image.alias(image.rates[r] + dr * image.rate_bin)
+        rng = image.ranges[c] + dc * image.range_bin - image.coupling_s * rate
+        out.append(Detection(float(rng), float(rate), float(10 * math.log10(snr[r, c])),
+                             int(r), int(c)))
+    out.sort(key=lambda d: -d.snr_db)
+    return out

@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+import scipy.fft
+from radar_fixtures import FULL77, SMALL77, clairvoyant_db, target_cube
+
+from radar import keystone
+from radar.beamform import beam_weights, beamform
+from radar.range_estimation import Geometry
+
+P = SMALL77
+U = np.array([1.0, 0, 0])
+
+
+def beam(cube):
+    return beamform(cube, beam_weights(P, U))
+
+
+@pytest.mark.parametrize("v", [-33.0, -4.1, 0.9, 21.7, 46.0])
+def test_fold_map_integrates_a_migrating_target_coherently(v):
+    # 46 m/s moves 1.5 m = 10 bins in this dwell and folds 6 times
+    snr = 30.0
+    x = beam(target_cube(P, 50.0, v, snr_out_db=snr, noise=False))
+    fold = int(keystone.fold_index(v, P))
+    plan = keystone.KeystonePlan(x, P, range(fold - 1, fold + 2))
+    fm = plan.fold_map(fold, 0, P.chirps_per_dwell, P.samples_per_chirp)
+    peak = int(np.argmax(fm.value))
+    gain_db = 10 * np.log10(fm.value[peak] / (P.chirps_per_dwell * P.samples_per_chirp))
+    target_db = snr - clairvoyant_db(P) + 10 * np.log10(P.n_rx * P.chirps_per_dwell *
+                                                          P.samples_per_chirp)
+    # coherent: within the two straddle losses (3.9 dB each at worst) of the clairvoyant
+    assert gain_db > target_db - 8.0
+    rate = keystone.rate_of_row(fold, fm.row[peak], P, P.chirps_per_dwell)
+    assert rate == pytest.approx(v, abs=P.doppler_bin)
+    t_key = P.chirps_per_dwell // 2 * P.chirp_interval
+    rho = keystone.beat_bin_range(peak, P.samples_per_chirp, P) - keystone.doppler_range_shift(
+        rate, P) + rate * (Geometry.of(P).t_ref - t_key)
+    assert rho == pytest.approx(50.0, abs=P.range_bin)
+
+
+
+def test_keystone_beats_a_plain_range_doppler_map_for_fast_targets():
+    x = beam(target_cube(P, 50.0, 46.0, snr_out_db=30.0, noise=False))
+    plain = np.abs(scipy.fft.fft2(x)) ** 2
+    fold = int(keystone.fold_index(46.0, P))
+    fm = keystone.KeystonePlan(x, P, range(fold, fold + 1)).fold_map(
+        fold, 0, P.chirps_per_dwell, P.samples_per_chirp)
+    assert fm.value.max() > 4 * plain.max()  # > 6 dB: plain map smears 10 bins
+
+
+def test_fold_maps_are_unit_gain_on_noise():
+    rng = np.random.default_rng(7)
+    x = ((rng.standard_normal(P.cube_shape[1:]) + 1j * rng.standard_normal(P.cube_shape[1:]))
+         / np.sqrt(2)).astype(np.complex64)
+    plan = keystone.KeystonePlan(x, P, range(2, 3))
+    rows = plan.fold_rows(2, 0, P.chirps_per_dwell)
+    y = scipy.fft.fft(rows, axis=-1)
+    cells = np.abs(y) ** 2 / (P.chirps_per_dwell * P.samples_per_chirp)
+    assert cells.mean() == pytest.approx(1.0, abs=0.02)
+    assert np.mean(cells > np.log(20)) == pytest.approx(0.05, abs=0.005)
+
+
+def test_folds_are_told_apart_by_their_migration():
+    # a full 1.05 s dwell: one fold of rate error mis-compensates 13.5 bins of migration
+    p = FULL77
+    x = beamform(target_cube(p, 150.0, 30.0, snr_out_db=30.0, noise=False),
+                 beam_weights(p, U))
+    fold = int(keystone.fold_index(30.0, p))
+    plan = keystone.KeystonePlan(x, p, range(fold - 1, fold + 2))
+    peaks = [plan.fold_map(f, 0, p.chirps_per_dwell, p.samples_per_chirp).value.max()
+             for f in (fold - 1, fold, fold + 1)]
+    assert peaks[1] > 5 * max(peaks[0], peaks[2])

@@ -1,0 +1,179 @@
+import math
+
+import numpy as np
+import pytest
+from radar_fixtures import FULL77, SMALL77, target_cube
+
+from radar import METHODS, Calibration, Cue, RangeSettings, estimate_range
+from radar.range_estimation import Geometry
+from sim.cube import CubeSynthesizer
+
+P = SMALL77
+
+
+@pytest.fixture(scope="module")
+def noise_cube():
+    return CubeSynthesizer(P).synthesize(seed=11)
+
+
+@pytest.mark.parametrize("make,match", [
+    (lambda c: c.astype(np.complex128), "must be complex64"),
+    (lambda c: c.real.copy(), "must be complex64"),
+    (lambda c: c[0], "rank 3"),
+    (lambda c: c[:, :-1], "does not match the profile"),
+    (lambda c: c.tolist(), "numpy array"),
+])
+def test_malformed_cubes_raise(noise_cube, make, match):
+    with pytest.raises(ValueError, match=match):
+        estimate_range(make(noise_cube), P, Cue(0.0, 0.0))
+
+
+def test_non_finite_values_and_bad_cues_raise(noise_cube):
+    bad = noise_cube.copy()
+    bad[3, 5, 7] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        estimate_range(bad, P, Cue(0.0, 0.0))
+    bad[3, 5, 7] = np.inf
+    with pytest.raises(ValueError, match="non-finite"):
+        estimate_range(bad, P, Cue(0.0, 0.0))
+    for cue, match in [
+        (Cue(float("nan"), 0.0), "Cue.az must be finite"),
+        (Cue(0.0, float("inf")), "Cue.el must be finite"),
+        (Cue("left", 0.0), "Cue.az must be a number"),
+        (Cue(math.radians(80), 0.0), "outside the radar's 120 deg field of view"),
+        (Cue(0.0, 0.0, range_window=(50.0, 10.0)), "min < max"),
+        (Cue(0.0, 0.0, range_window=(500.0, 600.0)), "outside the profile's span"),
+        (Cue(0.0, 0.0, rate_window=(1.0, float("nan"))), "finite"),
+        (Cue(0.0, 0.0, accel_max=-1.0), "accel_max must be finite and >= 0"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            estimate_range(noise_cube, P, cue)
+    with pytest.raises(ValueError, match="unknown method"):
+        estimate_range(noise_cube, P, Cue(0.0, 0.0), method="magic")
+    with pytest.raises(ValueError, match="calibration has 3 gains"):
+        estimate_range(noise_cube, P, Cue(0.0, 0.0), calibration=Calibration(np.ones(3)))
+
+
+def test_noise_only_is_a_well_formed_miss(noise_cube):
+    fix = estimate_range(noise_cube, P, Cue(0.0, 0.0, rate_window=(-10.0, 10.0)))
+    assert fix.detected is False
+    assert fix.t_ref == pytest.approx(Geometry.of(P).t_ref)
+    assert fix.method.startswith("keystone")
+
+
+@pytest.mark.parametrize("r0,v,a,window,accel", [
+    (40.0, 12.3, 0.0, (-20.0, 20.0), None),
+    (70.0, -35.0, 0.0, (-50.0, 50.0), None),
+    (30.0, 2.0, 5.0, (-4.0, 4.0), 6.0),
+])
+def test_accurate_fix_of_a_strong_target(r0, v, a, window, accel):
+    u = np.array([1.0, 0.12, -0.05])
+    u /= np.linalg.norm(u)
+    cube = target_cube(P, r0, v, a, snr_out_db=25.0, u=u, seed=5)
+    cue = Cue(math.atan2(u[1], u[0]) + math.radians(0.4),
+              math.atan2(-u[2], math.hypot(u[0], u[1])) - math.radians(0.3),
+              rate_window=window, accel_max=accel)
+    fix = estimate_range(cube, P, cue)
+    assert fix.detected
+    assert fix.range == pytest.approx(r0, abs=5 * fix.range_std + 0.005)
+    assert fix.range_rate == pytest.approx(v, abs=5 * fix.range_rate_std + 1e-3)
+    assert fix.snr_db == pytest.approx(25.0, abs=1.5)
+    if accel:
+        assert fix.accel == pytest.approx(a, abs=0.2)
+        assert fix.method.startswith("groups")
+    # the same cube gives the same fix
+    assert estimate_range(cube, P, cue) == fix
+
+
+def test_crlb_matches_the_spread_of_estimates():
+    errs, stds, rate_errs, rate_stds = [], [], [], []
+    for seed in range(24):
+        cube = target_cube(P, 55.0, 7.0, snr_out_db=22.0, seed=100 + seed)
+        fix = estimate_range(cube, P, Cue(0.0, 0.0, rate_window=(0.0, 14.0)))
+        assert fix.detected
+        errs.append(fix.range - 55.0)
+        stds.append(fix.range_std)
+        rate_errs.append(fix.range_rate - 7.0)
+        rate_stds.append(fix.range_rate_std)
+    ratio = np.std(errs) / np.mean(stds)
+    rate_ratio = np.std(rate_errs) / np.mean(rate_stds)
+    assert 0.6 < ratio < 1.7 and 0.6 < rate_ratio < 1.7
+    assert abs(np.mean(errs)) < 3 * np.mean(stds) / np.sqrt(len(errs)) + 2e-3
+
+
+def test_calibration_removes_gain_errors():
+    rng = np.random.default_rng(9)
+    gains = np.exp(1j * rng.uniform(-1, 1, P.n_rx)) * rng.uniform(0.8, 1.2, P.n_rx)
+    gains /= np.sqrt(np.mean(np.abs(gains) ** 2))
+    u = np.array([1.0, 0.3, 0.2])
+    u /= np.linalg.norm(u)
+    cue = Cue(math.atan2(u[1], u[0]), math.atan2(-u[2], math.hypot(u[0], u[1])),
+              rate_window=(-5.0, 5.0))
+    clean = estimate_range(target_cube(P, 60.0, 1.0, u=u, snr_out_db=22.0, seed=1), P, cue)
+    cube = target_cube(P, 60.0, 1.0, u=u, snr_out_db=22.0, seed=1, gains=gains)
+    raw = estimate_range(cube, P, cue)
+    fixed = estimate_range(cube, P, cue, calibration=Calibration(gains))
+    assert fixed.snr_db == pytest.approx(clean.snr_db, abs=0.3)
+    assert raw.snr_db < fixed.snr_db - 0.5
+
+
+@pytest.mark.parametrize("method", [m for m in METHODS if m != "auto"])
+def test_every_method_runs_and_the_paper_detectors_find_a_strong_target(method):
+    cube = target_cube(P, 42.0, 3.0, snr_out_db=28.0, seed=4)
+    fix = estimate_range(cube, P, Cue(0.0, 0.0, rate_window=(-6.0, 6.0)), method=method)
+    assert isinstance(fix.range, float) and fix.method
+    if method != "dpt":
+        assert fix.detected and fix.range == pytest.approx(42.0, abs=0.3)
+
+
+# ---- the demands on the full radarlog77 set-up (slow) ----------------------------
+def _campaign(case, snr_db, n, seed0):
+    from frames import az_el_from_direction
+
+    g = Geometry.of(FULL77)
+    good = 0
+    for i in range(n):
+        rng = np.random.default_rng(seed0 + i)
+        u = np.array([1, rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2)])
+        u /= np.linalg.norm(u)
+        az, el = az_el_from_direction(u)
+        r0 = rng.uniform(30, 350)
+        a, accel = 0.0, None
+        if case == "cv":
+            v, window = rng.uniform(-5.8, 5.8), (-5.8, 5.8)
+        elif case == "uam":
+            v, window = rng.choice([-1, 1]) * rng.uniform(15, 45), (-50.0, 50.0)
+        else:
+            v, a, window, accel = rng.uniform(-2.9, 2.9), rng.uniform(-2.8, 2.8), (-2.9, 2.9), 2.8
+        cube = target_cube(FULL77, r0, v, a, snr_out_db=snr_db, u=u, seed=seed0 + i,
+                           phase=rng.uniform(0, 2 * np.pi))
+        d = np.deg2rad(0.35)
+        cue = Cue(float(az) + d * rng.uniform(-1, 1), float(el) + d * rng.uniform(-1, 1),
+                  rate_window=window, accel_max=accel)
+        fix = estimate_range(cube, FULL77, cue)
+        good += fix.detected and abs(fix.range - r0) < 1.0
+        assert abs(fix.t_ref - g.t_ref) < 1e-12
+    return good
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,snr_db", [("cv", 16.0), ("uam", 17.0), ("ca", 19.0)])
+def test_demand_seven_of_eight_within_the_loss_budget(case, snr_db):
+    # ideal ~14 dB; budgets: cv 2 dB, uam 3 dB, ca 5 dB
+    assert _campaign(case, snr_db, 32, {"cv": 1000, "uam": 2000, "ca": 3000}[case]) >= 28
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("window,accel", [((-5.8, 5.8), None), ((-50.0, 50.0), None),
+                                          ((-2.9, 2.9), 2.8)])
+def test_demand_false_alarms_on_noise(window, accel):
+    syn = CubeSynthesizer(FULL77)
+    alarms = sum(estimate_range(syn.synthesize(seed=700 + i), FULL77,
+                                Cue(0.0, 0.0, rate_window=window, accel_max=accel)).detected
+                 for i in range(8))
+    assert alarms <= 1
+
+
+def test_settings_validation():
+    with pytest.raises(ValueError, match="pfa"):
+        RangeSettings(pfa=0.0)
