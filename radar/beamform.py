@@ -17,12 +17,29 @@ from radar.types import Calibration
 
 
 def beam_weights(profile: RadarProfile, u: np.ndarray,
-                 calibration: Calibration | None = None) -> np.ndarray:
-    """Unit-noise-gain weights ``w_k = conj(g_k a_k(u)) / sqrt(sum |g_k|^2)``, (n_rx,)."""
+                 calibration: Calibration | None = None, nulls=()) -> np.ndarray:
+    """Unit-noise-gain weights ``w_k = conj(g_k a_k(u)) / sqrt(sum |g_k|^2)``, (n_rx,).
+
+    With ``nulls`` (radar-frame unit vectors of known interferers) the matched vector is
+    first projected orthogonally to their channel responses, ``P_perp = I - B (B^H B)^+ B^H``:
+    zero gain toward them at the price of a little gain toward ``u`` (a null 30 deg away
+    costs an 8-element 4 x 2 array about 0.3 dB). Nulls within a beamwidth of ``u`` are
+    ignored (they would cancel the target).
+    """
     a = profile.steering_vector(u)
     if calibration is not None:
         calibration.check(profile)
         a = a * calibration.gains
+    cols = []
+    for v in nulls:
+        b = profile.steering_vector(np.asarray(v, float))
+        if calibration is not None:
+            b = b * calibration.gains
+        if abs(np.vdot(b, a)) / (np.linalg.norm(a) * np.linalg.norm(b)) < 0.7:
+            cols.append(b)
+    if cols:
+        bmat = np.array(cols).T
+        a = a - bmat @ (np.linalg.pinv(bmat) @ a)
     return np.conj(a) / np.sqrt(np.sum(np.abs(a) ** 2))
 
 

@@ -322,8 +322,24 @@ def xband_maas() -> RadarProfile:
     )
 
 
+def daa24() -> RadarProfile:
+    """The 24 GHz chipset set up for detect-and-avoid: the application's default radar.
+
+    The ``adf24`` hardware with the changes 001 sec. X-2 and 000 sec. V suggest for a
+    fielded system: a 125 MHz sweep so that 2 Msps covers 2.4 km (1.2 m bins), a power
+    amplifier to 20 dBm (+12 dB) and larger patch arrays (16 dBi transmit, 12 dBi per
+    receive element). With a full 1.02 s dwell a 10 m^2 VTOL reaches 25 dB at 2 km and a
+    0.1 m^2 drone 17 dB at 1 km (docs/link_budget.md). Acquisition searches +-80 m/s: two
+    UAM aircraft closing head-on. Assumptions all.
+    """
+    return adf24().with_(bandwidth=125e6, tx_power_w=0.1, tx_gain_db=16.0, rx_gain_db=12.0,
+                         max_rate_mps=80.0, name="daa24",
+                         source="adf24 with a 125 MHz sweep, 20 dBm PA, larger arrays (assumed)")
+
+
 PROFILES: dict[str, RadarProfile] = {
     "radarlog77": radarlog77(),
     "adf24": adf24(),
     "xband_maas": xband_maas(),
+    "daa24": daa24(),
 }

@@ -63,6 +63,9 @@ class RangeSettings:
     jerk_max_mps3 : bound on ``|rho'''|`` for the Lagrange model-order rule (eq. 21).
     coherence_min : C_min of the quantisation rule (eq. 17).
     pca_accel_noise : q (m^2/s^3) of the NCV model behind ``ml-pca`` (eqs. 25-27).
+    grid_rows : largest direct ML grid (range x rate x acceleration points, each scanned
+        in rate by an FFT) searched as is, for track-cued dwells; wider cues use the
+        keystone or grouped searches.
     workers : threads for independent folds and groups (None: all cores; 1: serial).
     null_fits : per-search ``(offset, scale)`` of the noise-maximum law, overriding
         ``NULL_FITS`` (fit them for a new profile with ``sim.campaign.calibrate_null``).
@@ -76,6 +79,7 @@ class RangeSettings:
     jerk_max_mps3: float = 0.0
     coherence_min: float = 0.5
     pca_accel_noise: float = 1e-4
+    grid_rows: int = 3000
     workers: int | None = None
     null_fits: dict | None = None
 
@@ -105,7 +109,7 @@ def check_cube(cube, profile: RadarProfile) -> None:
 
 def _beam(cube, profile, vc: ValidCue, calibration: Calibration | None) -> np.ndarray:
     with np.errstate(invalid="ignore", over="ignore"):
-        x = beamform(cube, beam_weights(profile, vc.u, calibration))
+        x = beamform(cube, beam_weights(profile, vc.u, calibration, vc.nulls))
         total = x.sum()
     if not np.isfinite(total):
         raise ValueError("cube contains non-finite values (NaN or Inf)")
@@ -147,6 +151,36 @@ def _crlb(profile: RadarProfile, snr: float) -> tuple[float, float]:
     return k * profile.range_bin, k * profile.doppler_bin
 
 
+def _grid_candidates(profile: RadarProfile, vc: ValidCue, g: Geometry,
+                     settings: RangeSettings):
+    """The direct ML search of 001 sec. V on a grid quantised by eq. 17, if small.
+
+    Range at half-bin steps; rate at steps short enough that the migration error over half
+    the dwell stays under a quarter bin (and within a fold), each point's rate scanned
+    +-half a step by the screen's FFT; acceleration at the eq. 17 step of ``alpha_2``.
+    Returns ``(candidates, rate_halfwidth, accel_halfwidth)`` or None when the grid has more
+    than ``settings.grid_rows`` points.
+    """
+    half_t = g.duration / 2
+    dr = profile.range_bin / 2
+    dv = min(profile.rate_span / 2, profile.range_bin / 2 / half_t)
+    basis = MotionBasis("poly", 2, g.t_ref, g.duration)
+    da = 2 * 2 * basis.quantisation(profile.f0, settings.coherence_min)[2]  # step of a
+    (r0, r1), (v0, v1) = vc.range_window, vc.rate_window
+    nr = int(math.ceil((r1 - r0) / dr)) + 1
+    nv = int(math.ceil((v1 - v0) / dv)) + 1
+    na = int(math.ceil(2 * vc.accel_max / da)) + 1 if vc.accel_max > 0 else 1
+    if nr * nv * na > settings.grid_rows:
+        return None
+    rr = np.linspace(r0, r1, nr)
+    vv = np.linspace(v0, v1, nv) if nv > 1 else np.array([0.5 * (v0 + v1)])
+    aa = np.linspace(-vc.accel_max, vc.accel_max, na) if na > 1 else np.zeros(1)
+    R, V, A = np.meshgrid(rr, vv, aa, indexing="ij")
+    cand = Candidates(R.ravel(), V.ravel(), A.ravel(), np.zeros(R.size))
+    return cand, (v1 - v0) / (2 * max(nv - 1, 1)) + profile.doppler_bin, (
+        vc.accel_max / max(na - 1, 1) if na > 1 else 0.0)
+
+
 #: Gumbel fits of the refined statistic's maximum over noise-only dwells, per search:
 #: location ``ln(cells) + offset`` and ``scale``. Fitted to 64 radarlog77 noise dwells each
 #: (keystone at +-5.8 and +-50 m/s: offsets 1.68 and 1.50, scales 1.34 and 1.40; groups at
@@ -154,7 +188,7 @@ def _crlb(profile: RadarProfile, snr: float) -> tuple[float, float]:
 #: worth more than one exponential and widens the tail; a grouped search visits fewer
 #: independent acceleration cells than the eq. 17 count. tests/test_range_estimation.py
 #: re-checks the false-alarm rate.
-NULL_FITS = {"keystone": (1.6, 1.37), "groups": (-0.7, 1.6)}
+NULL_FITS = {"keystone": (1.6, 1.37), "groups": (-0.7, 1.6), "grid": (1.6, 1.37)}
 
 
 def _threshold(cells: float, pfa: float, search: str, fits: dict | None = None) -> float:
@@ -353,12 +387,22 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
     x = _beam(cube, profile, vc, calibration)
     noise = noise_floor(x)
     g = Geometry.of(profile)
+    if vc.accel_centre:
+        x = remove_acceleration(x, profile, vc.accel_centre, g.t_ref)
+    elif vc.los_rate > 0:
+        x = remove_los_acceleration(x, profile, vc.los_rate)
     if method in detectors.PAPER_METHODS:
         return detectors.estimate(method, x, profile, vc, g.t_ref, noise, settings.pfa)
     order = model_order(profile, vc, settings)
+    grid = None if method in ("keystone", "groups") else _grid_candidates(profile, vc, g,
+                                                                          settings)
     search = method if method in ("keystone", "groups") else (
-        "keystone" if order == 1 else "groups")
-    if search == "keystone":
+        "grid" if grid is not None else "keystone" if order == 1 else "groups")
+    if search == "grid":
+        cand, rate_halfwidth, accel_halfwidth = grid
+        order = max(order, 2 if vc.accel_max > 0 else 1)
+        label = f"ml-grid[{cand.value.size}]"
+    elif search == "keystone":
         cand, n_cols = _keystone_candidates(x, profile, vc, g, settings)
         accel_halfwidth, rate_halfwidth = 0.0, profile.doppler_bin / 2
         label = "keystone" + ("" if n_cols == profile.samples_per_chirp else
@@ -377,7 +421,8 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
     if cand.value.size == 0:
         return RangeFix(False, math.nan, math.nan, g.t_ref, -math.inf, math.inf, math.inf,
                         label)
-    cand = cand.top(settings.candidates * (4 if search == "groups" else 1))
+    if search != "grid":
+        cand = cand.top(settings.candidates * (4 if search == "groups" else 1))
     if method == "ml-pca":
         n_pca = pca_components(g.duration, profile.f0, settings.pca_accel_noise,
                                settings.coherence_min)
@@ -393,9 +438,51 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
     range_std, rate_std = _crlb(profile, snr)
     h = 1e-3
     f, df = basis.values(np.array([g.t_ref, g.t_ref - h, g.t_ref + h]))
+    rng = float(f[0] @ alpha)
+    accel = vc.accel_centre if vc.accel_centre else rng * vc.los_rate**2
+    if vc.los_rate > 0 and not vc.accel_centre:
+        label += "+los"
     return RangeFix(
-        detected=bool(stat > thr), range=float(f[0] @ alpha), range_rate=float(df[0] @ alpha),
+        detected=bool(stat > thr), range=rng, range_rate=float(df[0] @ alpha),
         t_ref=g.t_ref, snr_db=10 * math.log10(snr), range_std=range_std,
-        range_rate_std=rate_std, method=label, accel=float((df[2] - df[1]) @ alpha / (2 * h)),
+        range_rate_std=rate_std, method=label,
+        accel=accel + float((df[2] - df[1]) @ alpha / (2 * h)),
         threshold_db=10 * math.log10(thr))
+
+
+def remove_los_acceleration(x: np.ndarray, profile: RadarProfile, los_rate: float) -> np.ndarray:
+    """Remove the geometric range acceleration ``rho w^2`` of every range bin.
+
+    In the range domain (fast-time FFT) each bin ``rho_r`` is dechirped in slow time by
+    ``exp(-j 2 pi (2 f0 / c) (rho_r w^2 / 2) s^2)``, ``s`` the chirp time about ``t_ref``,
+    then transformed back. A target migrates over a few bins whose ``rho w^2`` differ by a
+    negligible amount, and using ``f0`` for the whole sweep leaves ``beta / f0`` (0.5 %) of
+    the quadratic phase; the quadratic migration ``rho w^2 s^2 / 2`` is far below a bin.
+    """
+    n_c, n_s = x.shape
+    spec = scipy.fft.fft(x, axis=-1, workers=1)
+    rho = np.arange(n_s) * profile.range_bin
+    s = (np.arange(n_c) - n_c // 2) * profile.chirp_interval
+    cycles = np.outer(s * s, rho * (los_rate**2 * profile.f0 / SPEED_OF_LIGHT))
+    cycles -= np.floor(cycles)
+    spec *= np.exp(-2j * np.pi * cycles).astype(np.complex64)
+    return scipy.fft.ifft(spec, axis=-1, workers=1, overwrite_x=True)
+
+
+def remove_acceleration(x: np.ndarray, profile: RadarProfile, accel: float,
+                        t_ref: float) -> np.ndarray:
+    """Remove a known range acceleration from a beam, exactly in phase and migration.
+
+    Multiplies sample ``(c, s)`` by ``exp(-j 2 pi (2 / c) f(tau_s) a (t - t_ref)^2 / 2)``
+    with ``f(tau) = f0 + beta tau / T_c``, the RF frequency of the sample: the term
+    ``a s^2 / 2`` leaves the slow-time phase and, through ``f(tau)``, the beat frequency
+    too (the ``t_d^2`` term of the model is below a microradian here).
+    """
+    n_c, n_s = x.shape
+    tau = np.arange(n_s) * profile.sample_interval
+    t = np.arange(n_c)[:, None] * profile.chirp_interval + tau[None, :] - t_ref
+    freq = profile.f0 + profile.chirp_slope * tau
+    phase = (2.0 / SPEED_OF_LIGHT) * freq[None, :] * (0.5 * accel * t * t)
+    phase -= np.floor(phase)
+    return x * np.exp(-2j * np.pi * phase).astype(np.complex64)
 

@@ -39,7 +39,15 @@ class Cue:
     ``range_window`` (m) and ``rate_window`` (m/s) bound the target over the whole dwell;
     ``accel_max`` bounds ``|d^2 rho / dt^2|`` (m/s^2). ``None`` means the profile's span:
     ``[0, max_range)`` for range, ``+-profile.max_rate_mps`` for rate, and a nearly
-    constant velocity (no acceleration search) for ``accel_max``.
+    constant velocity (no acceleration search) for ``accel_max``. ``accel_window``
+    (extension, m/s^2) is a ``(min, max)`` prior for a track whose range acceleration is
+    predicted: the estimator removes its centre coherently and searches the half-width.
+    ``nulls`` (extension) are body-frame ``(az, el)`` of other known intruders: the cued beam
+    puts nulls on them, so that a bright one does not leak in through a sidelobe.
+    ``los_rate`` (extension, rad/s) is the line of sight's angular rate from the camera
+    track: a target at range ``rho`` then has the geometric range acceleration
+    ``rho los_rate^2``, which the estimator removes range bin by range bin before an
+    acquisition search (a 20 m/s crossing at 2 km is 28 rad of quadratic phase at 24 GHz).
     """
 
     az: float
@@ -47,6 +55,9 @@ class Cue:
     range_window: tuple[float, float] | None = None
     rate_window: tuple[float, float] | None = None
     accel_max: float | None = None
+    accel_window: tuple[float, float] | None = None
+    nulls: tuple[tuple[float, float], ...] = ()
+    los_rate: float = 0.0
 
     def validated(self, profile: RadarProfile) -> ValidCue:
         """Check against ``profile``; raise ValueError naming the problem."""
@@ -66,13 +77,30 @@ class Cue:
             self.range_window, "range_window", 0.0, profile.max_range)
         rate = (-profile.max_rate_mps, profile.max_rate_mps) if self.rate_window is None else (
             _window(self.rate_window, "rate_window", -math.inf, math.inf))
-        if self.accel_max is None:
+        centre = 0.0
+        if self.accel_window is not None:
+            lo, hi = _window(self.accel_window, "accel_window", -math.inf, math.inf)
+            centre, accel = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        elif self.accel_max is None:
             accel = 0.0
         else:
             accel = float(self.accel_max)
             if not math.isfinite(accel) or accel < 0:
                 raise ValueError(f"Cue.accel_max must be finite and >= 0, got {self.accel_max!r}")
-        return ValidCue(u=u, range_window=rng, rate_window=rate, accel_max=accel)
+        nulls = []
+        for pair in self.nulls:
+            try:
+                az_n, el_n = (float(v) for v in pair)
+            except (TypeError, ValueError):
+                raise ValueError(f"Cue.nulls must hold (az, el) pairs, got {pair!r}") from None
+            if not (math.isfinite(az_n) and math.isfinite(el_n)):
+                raise ValueError(f"Cue.nulls must be finite, got {pair!r}")
+            nulls.append(profile.mounting_matrix.T @ direction_from_az_el(az_n, el_n))
+        los = float(self.los_rate)
+        if not math.isfinite(los) or los < 0:
+            raise ValueError(f"Cue.los_rate must be finite and >= 0 (rad/s), got {self.los_rate!r}")
+        return ValidCue(u=u, range_window=rng, rate_window=rate, accel_max=accel,
+                        accel_centre=centre, nulls=tuple(nulls), los_rate=los)
 
 
 @dataclass(frozen=True)
@@ -82,7 +110,10 @@ class ValidCue:
     u: np.ndarray
     range_window: tuple[float, float]
     rate_window: tuple[float, float]
-    accel_max: float
+    accel_max: float  # half-width of the acceleration search about accel_centre
+    accel_centre: float = 0.0
+    nulls: tuple = ()  # radar-frame unit vectors to null
+    los_rate: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -69,8 +69,8 @@ def _positive(value: Any, where: str) -> float:
     return _number(value, where, positive=True)
 
 
-#: Radar preset of a scenario without a [radar] table: the 24 GHz chipset reaches ~1.2 km.
-DEFAULT_RADAR_PROFILE = "adf24"
+#: Radar preset of a scenario without a [radar] table: the 24 GHz set-up reaching 2.4 km.
+DEFAULT_RADAR_PROFILE = "daa24"
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)

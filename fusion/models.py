@@ -1,0 +1,106 @@
+"""Motion and measurement models of the per-intruder filters.
+
+State ``x = [n, e, d, vn, ve, vd]``: the intruder's absolute position and velocity in the
+scenario's local NED frame (m, m/s). Absolute rather than relative, so that ownship
+manoeuvres stay out of the dynamics; every measurement model takes the ownship state at the
+measurement's own time.
+
+Motion: constant velocity driven by continuous white acceleration of intensity ``q``
+(m^2/s^3), ``Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]`` per axis (Bar-Shalom, 001 ref. [32]).
+
+Measurements (CONTRACT.md 1 angles, body frame FRD):
+
+* camera bearing and radar DoA: ``(az, el)`` of ``R_nb^T (p - p_own)``; the azimuth residual
+  is wrapped;
+* radar range and range rate at the fix's ``t_ref``: ``|p - p_own|`` and
+  ``(p - p_own) . (v - v_own) / |p - p_own|`` (radar phase centre at the ownship origin).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from frames import az_el_from_direction
+
+
+def cv_transition(dt: float) -> np.ndarray:
+    f = np.eye(6)
+    f[:3, 3:] = dt * np.eye(3)
+    return f
+
+
+def cv_noise(dt: float, q: float) -> np.ndarray:
+    """Discretised white-acceleration noise over ``dt`` for intensity ``q``."""
+    dt = abs(dt)
+    b = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
+    return np.kron(b, np.eye(3))
+
+
+def fx_cv(x: np.ndarray, dt: float) -> np.ndarray:
+    return cv_transition(dt) @ x
+
+
+@dataclass(frozen=True)
+class OwnshipState:
+    """Ownship at one instant: NED position and velocity, NED-from-body rotation."""
+
+    t: float
+    position_ned_m: np.ndarray
+    velocity_ned_mps: np.ndarray
+    ned_from_body: np.ndarray
+
+
+def hx_bearing(x: np.ndarray, own: OwnshipState) -> np.ndarray:
+    rel_b = own.ned_from_body.T @ (x[:3] - own.position_ned_m)
+    az, el = az_el_from_direction(rel_b)
+    return np.array([float(az), float(el)])
+
+
+def hx_range_rate(x: np.ndarray, own: OwnshipState) -> np.ndarray:
+    rel = x[:3] - own.position_ned_m
+    rng = float(np.linalg.norm(rel))
+    return np.array([rng, float(rel @ (x[3:] - own.velocity_ned_mps)) / max(rng, 1e-6)])
+
+
+def hx_range(x: np.ndarray, own: OwnshipState) -> np.ndarray:
+    return np.array([float(np.linalg.norm(x[:3] - own.position_ned_m))])
+
+
+def residual_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a - b`` with the first component (azimuth) wrapped to [-pi, pi)."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d[0] = (d[0] + np.pi) % (2 * np.pi) - np.pi
+    return d
+
+
+def residual_plain(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+
+
+def mean_angles(sigmas: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted mean of (az, el) sigma points with a circular mean for the azimuth."""
+    az = np.arctan2(weights @ np.sin(sigmas[:, 0]), weights @ np.cos(sigmas[:, 0]))
+    return np.array([az, weights @ sigmas[:, 1]])
+
+
+@dataclass(frozen=True)
+class MeasurementModel:
+    """A measurement function with its residual and mean (for the unscented transform)."""
+
+    name: str
+    hx: object
+    residual: object
+    mean: object | None  # None: the plain weighted mean
+    dim: int
+
+
+BEARING = MeasurementModel("bearing", hx_bearing, residual_angles, mean_angles, 2)
+RANGE_RATE = MeasurementModel("range_rate", hx_range_rate, residual_plain, None, 2)
+RANGE = MeasurementModel("range", hx_range, residual_plain, None, 1)
+
+
+def relative_state(x: np.ndarray, own: OwnshipState) -> tuple[np.ndarray, np.ndarray]:
+    """Intruder minus ownship: NED position and velocity."""
+    return x[:3] - own.position_ned_m, x[3:] - own.velocity_ned_mps

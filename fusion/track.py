@@ -1,0 +1,234 @@
+"""One intruder's filter: range-parameterised initiation, time order and late measurements.
+
+Initiation from a bearing alone leaves range unobservable. The track starts as a
+*range-parameterised bank* (Peach's RP-EKF idea, with IMM-UKF components): IMMs spaced
+geometrically along the first bearing, each with a range spread proportional to its range
+so neighbours overlap, the velocity unknown (zero mean, ``velocity_sigma_mps``). Every
+measurement updates every component and re-weights it by its likelihood; the bank's
+estimate is the moment-matched mixture. A radar range makes all but one component
+implausible, and the bank then collapses into that single IMM.
+
+Time is done by keeping the last ``history_s`` seconds of measurements with a snapshot of
+the filter after each. A measurement older than the newest one (a radar fix, stamped with
+its dwell's ``t_ref``, arrives a dwell plus processing later) rewinds to the snapshot
+before it and re-applies the newer measurements in time order: every measurement is fused
+at its own time.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from frames import direction_from_az_el
+from filterpy.kalman import MerweScaledSigmaPoints
+
+from fusion.imm import IMM, repair
+from fusion.models import MeasurementModel, OwnshipState, cv_noise, cv_transition
+
+
+def predicted_measurement(x, p, model: MeasurementModel, own: OwnshipState, z=None, r=None):
+    """Unscented transform of ``N(x, p)`` through ``model``: predicted mean and covariance,
+    or, given ``z`` and ``r``, the innovation and its covariance."""
+    points = MerweScaledSigmaPoints(6, alpha=1e-2, beta=2.0, kappa=0.0)
+    sig = points.sigma_points(x, repair(p))
+    zs = np.array([model.hx(s, own) for s in sig])
+    zm = model.mean(zs, points.Wm) if model.mean else points.Wm @ zs
+    d = np.array([model.residual(zz, zm) for zz in zs])
+    s = (d * points.Wc[:, None]).T @ d
+    if z is None:
+        return zm, s
+    return model.residual(z, zm), s + r
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A measurement for a track: time, value, covariance, model, ownship, source name."""
+
+    t: float
+    z: np.ndarray
+    r: np.ndarray
+    model: MeasurementModel
+    own: OwnshipState
+    source: str  # "camera", "radar" or "doa"
+
+
+class RangeBank:
+    """Weighted IMMs along one bearing (module docstring)."""
+
+    def __init__(self, components: list[IMM], weights: np.ndarray) -> None:
+        self.components = components
+        self.weights = np.asarray(weights, dtype=float) / np.sum(weights)
+        self._moments()
+
+    @classmethod
+    def from_bearing(cls, az: float, el: float, cov: np.ndarray, own: OwnshipState,
+                     ranges_m, range_sigma_frac: float, velocity_sigma_mps: float,
+                     imm_kwargs: dict, prior=None) -> RangeBank:
+        """Components along the bearing at ``ranges_m``; ``prior(range_m)`` weights them
+        (e.g. how likely the camera is to see something that far), uniform if None."""
+        u_b = direction_from_az_el(az, el)
+        u = own.ned_from_body @ u_b
+        # two unit vectors across the line of sight, in NED
+        t1 = np.cross(u, [0.0, 0.0, 1.0])
+        if np.linalg.norm(t1) < 1e-6:
+            t1 = np.cross(u, [1.0, 0.0, 0.0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(u, t1)
+        ang_sigma = math.sqrt(max(float(np.max(np.linalg.eigvalsh(cov))), 1e-10))
+        comps = []
+        for r in ranges_m:
+            x = np.zeros(6)
+            x[:3] = own.position_ned_m + r * u
+            sr = range_sigma_frac * r
+            sc = max(3 * ang_sigma * r, 1.0)
+            p = np.zeros((6, 6))
+            p[:3, :3] = sr**2 * np.outer(u, u) + sc**2 * (np.outer(t1, t1) + np.outer(t2, t2))
+            p[3:, 3:] = velocity_sigma_mps**2 * np.eye(3)
+            comps.append(IMM(x, p, **imm_kwargs))
+        w = np.ones(len(comps)) if prior is None else np.array([max(prior(r), 1e-6)
+                                                                for r in ranges_m])
+        return cls(comps, w)
+
+    def copy(self) -> RangeBank:
+        return RangeBank([c.copy() for c in self.components], self.weights.copy())
+
+    def _moments(self) -> None:
+        xs = np.array([c.x for c in self.components])
+        self.x = self.weights @ xs
+        self.P = sum(w * (c.P + np.outer(c.x - self.x, c.x - self.x))
+                     for w, c in zip(self.weights, self.components, strict=True))
+
+    def predict(self, dt: float) -> None:
+        for c in self.components:
+            c.predict(dt)
+        self._moments()
+
+    def update(self, z, r, model: MeasurementModel, own: OwnshipState) -> float:
+        logl = np.array([c.update(z, r, model, own) for c in self.components])
+        top = float(np.max(logl))
+        w = self.weights * np.exp(logl - top)
+        total = float(w.sum())
+        if total > 0 and math.isfinite(top):
+            self.weights = w / total
+            keep = self.weights > 1e-6
+            self.components = [c for c, k in zip(self.components, keep, strict=True) if k]
+            self.weights = self.weights[keep] / self.weights[keep].sum()
+        self._moments()
+        return top + math.log(total) if total > 0 else -math.inf
+
+    def collapse(self) -> IMM:
+        return self.components[int(np.argmax(self.weights))]
+
+    def reweight(self, likelihood) -> None:
+        """Multiply the component weights by ``likelihood(range_m)`` (negative information,
+        e.g. a radar dwell that saw nothing), ``range_m`` of each component's mean."""
+        own_free = np.array([likelihood(c.x[:3]) for c in self.components])
+        w = self.weights * np.maximum(own_free, 1e-12)
+        self.weights = w / w.sum()
+        self._moments()
+
+
+@dataclass
+class TrackFilter:
+    """A bank or an IMM with its clock and measurement history (module docstring)."""
+
+    state: RangeBank | IMM
+    t: float
+    history_s: float = 5.0
+    _times: list = field(default_factory=list)
+    _entries: list = field(default_factory=list)  # (Measurement, snapshot after it)
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.state.x
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.state.P
+
+    @property
+    def has_range(self) -> bool:
+        return isinstance(self.state, IMM)
+
+    def predicted(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """State and covariance predicted to ``t``, filter unchanged.
+
+        The combined moments are propagated by the CV model with the model-probability
+        weighted process noise: cheap (no copies of the filters).
+        """
+        dt = t - self.t
+        x, p = self.state.x, self.state.P
+        if dt == 0:
+            return x, p
+        f = cv_transition(dt)
+        imm = self.state if isinstance(self.state, IMM) else self.state.components[0]
+        q = float(imm.mu @ np.array(imm.qs))
+        return f @ x, f @ p @ f.T + cv_noise(dt, q)
+
+    def _step(self, m: Measurement) -> float:
+        self.state.predict(m.t - self.t)
+        self.t = m.t
+        ll = self.state.update(m.z, m.r, m.model, m.own)
+        if m.source == "radar" and isinstance(self.state, RangeBank):
+            self.state = self.state.collapse()
+        return ll
+
+    def add(self, m: Measurement) -> float:
+        """Fuse ``m`` at its own time (re-filtering if it is older than the newest)."""
+        if m.t >= self.t or not self._entries:
+            ll = self._step(m)
+            self._times.append(m.t)
+            self._entries.append((m, self._snapshot()))
+            self._trim()
+            return ll
+        i = bisect.bisect_right(self._times, m.t)
+        if i == 0:  # older than the whole history: too late to fuse correctly
+            return math.nan
+        _, snap = self._entries[i - 1]
+        self.state, self.t = snap[0].copy(), snap[1]
+        later = [e[0] for e in self._entries[i:]]
+        del self._times[i:], self._entries[i:]
+        ll = math.nan
+        for mm in [m, *later]:
+            v = self._step(mm)
+            if mm is m:
+                ll = v
+            self._times.append(mm.t)
+            self._entries.append((mm, self._snapshot()))
+        return ll
+
+    def _snapshot(self):
+        return (self.state.copy(), self.t)
+
+    def _trim(self) -> None:
+        cut = bisect.bisect_left(self._times, self.t - self.history_s)
+        if cut > 1:
+            del self._times[:cut - 1], self._entries[:cut - 1]
+
+    def innovation(self, z, r, model, own, t):
+        """Innovation of a measurement at time ``t`` against the prediction there."""
+        x, p = self.predicted(t)
+        return predicted_measurement(x, p, model, own, z, r)
+
+
+@dataclass
+class Track:
+    """A track: id, status, filter and the bookkeeping of its management."""
+
+    track_id: str
+    filter: TrackFilter
+    created_t: float
+    status: str = "tentative"
+    hits: deque = field(default_factory=lambda: deque(maxlen=10))
+    last_camera_t: float = -math.inf
+    last_radar_t: float = -math.inf
+    last_update_t: float = -math.inf
+    radar_tries: int = 0
+    radar_detections: int = 0
+    sources: set = field(default_factory=set)
+    confirmed_t: float | None = None

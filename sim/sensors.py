@@ -1,0 +1,199 @@
+"""Sensors driven by scenario truth: the camera and the signal-level radar.
+
+The radar path is the real one: for a dwell starting at ``t0`` every intruder inside the
+radar's field of view and unambiguous range becomes a raw-cube target with its relative
+constant-acceleration motion over the dwell (rotated into the radar frame by the ownship
+attitude at the dwell centre and the mounting), amplitude from the radar equation and the
+intruder's RCS, a random phase; the cube (noise included) goes through
+``radar.estimate_range`` with the scheduler's cue and, when detected,
+``radar.estimate_doa``. A measurement-level model exists only as the explicit option
+``radar_model="measurement"``: detection probability and errors fitted to the
+signal-level Monte Carlo of the keystone estimator (docs/range_estimation.md), for quick
+studies, never the default.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from frames import az_el_from_direction
+from fusion.models import OwnshipState
+from radar import Cue, RadarProfile, RangeFix, RangeSettings, estimate_doa, estimate_range
+from radar.doa import DoaFix
+from radar.range_estimation import Geometry
+from sim import link_budget
+from sim.cube import CubeSynthesizer, Target
+from sim.scenario import Scenario
+from vision import CameraModel, DetectorSettings, SyntheticDetector
+
+#: Logistic fit of P(detected and within 1 m) against clairvoyant output SNR for the
+#: keystone + ML estimator (fig3 of docs/range_estimation.md): midpoint and width (dB).
+MEASUREMENT_MODEL_FIT = (14.6, 0.8)
+
+
+@dataclass(frozen=True)
+class RadarObservation:
+    """One dwell's outcome: the fix (``t_ref`` in scenario time), the DoA, the truth id of
+    the strongest intruder in the beam (evaluation only), and the compute time (s)."""
+
+    t_ref_s: float
+    fix: RangeFix
+    doa: DoaFix | None
+    truth_id: str | None
+    compute_s: float
+
+
+class ScenarioSensors:
+    """Camera and radar observations of a scenario, seeded."""
+
+    def __init__(self, scenario: Scenario, profile: RadarProfile, *,
+                 camera: CameraModel | None = None,
+                 detector: DetectorSettings | None = None, radar_model: str = "signal",
+                 range_settings: RangeSettings | None = None, seed: int | None = None) -> None:
+        if radar_model not in ("signal", "measurement"):
+            raise ValueError(f"radar_model must be 'signal' or 'measurement', got {radar_model!r}")
+        self.scenario = scenario
+        self.profile = profile
+        self.camera = camera or CameraModel()
+        seed = scenario.seed if seed is None else seed
+        self.detector = SyntheticDetector(self.camera, detector, seed=seed)
+        self.radar_model = radar_model
+        self.range_settings = range_settings or RangeSettings(workers=1)
+        self._rng = np.random.default_rng(seed + 1)
+        self._syn = CubeSynthesizer(profile)
+        self.t_ref = Geometry.of(profile).t_ref
+
+    # ---- ownship and geometry ---------------------------------------------------------
+    def ownship(self, t: float) -> OwnshipState:
+        own = self.scenario.ownship
+        return OwnshipState(t, own.position(t), own.velocity(t), own.attitude(t))
+
+    def relative_body(self, t: float) -> dict[str, np.ndarray]:
+        own = self.ownship(t)
+        return {i.id: own.ned_from_body.T @ (i.position(t) - own.position_ned_m)
+                for i in self.scenario.intruders}
+
+    def in_image(self, az: float, el: float) -> bool:
+        u = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), -math.sin(el)])
+        return bool(self.camera.project(u)[2])
+
+    def miss_likelihood(self, range_m: float, rcs_m2: float = 1.0) -> float:
+        """P(an acquisition dwell misses a ``rcs_m2`` target at ``range_m``), from the link
+        budget and the detection curve of the estimator (``MEASUREMENT_MODEL_FIT``), floored
+        at 0.05 for the unknown RCS; 1 beyond the unambiguous range."""
+        if range_m >= self.profile.max_range:
+            return 1.0
+        snr_db = float(link_budget.per_sample_snr_db(self.profile, max(range_m, 1.0), rcs_m2)
+                       + link_budget.coherent_gain_db(self.profile))
+        mid, width = MEASUREMENT_MODEL_FIT
+        return max(0.05, 1.0 - 1.0 / (1.0 + math.exp(-(snr_db - mid) / width)))
+
+    def detectability(self, range_m: float, span_m: float = 2.0) -> float:
+        """P(the camera detects a ``span_m`` object at ``range_m``): the prior of a new
+        track's range hypotheses (objects the camera sees are more likely near than far)."""
+        return float(self.detector.settings.p_detect(span_m * self.camera.focal_px
+                                                     / max(range_m, 1.0)))
+
+    # ---- camera -------------------------------------------------------------------------
+    def camera_frame(self, t: float):
+        spans = {i.id: i.span_m for i in self.scenario.intruders}
+        return self.detector.frame(t, self.relative_body(t), spans)
+
+    # ---- radar --------------------------------------------------------------------------
+    def _radar_frame_motion(self, t0: float, intruder) -> tuple[np.ndarray, np.ndarray,
+                                                                 np.ndarray]:
+        own = self.scenario.ownship
+        tc = t0 + self.t_ref
+        body_from_ned = own.attitude(tc).T
+        radar_from_body = self.profile.mounting_matrix.T
+        rot = radar_from_body @ body_from_ned
+        dp = intruder.position(t0) - own.position(t0)
+        dv = intruder.velocity(t0) - own.velocity(t0)
+        da = intruder.acceleration(t0) - own.acceleration(t0)
+        return rot @ dp, rot @ dv, rot @ da
+
+    def _visible_to_radar(self, p_radar: np.ndarray) -> bool:
+        rng = float(np.linalg.norm(p_radar))
+        off = math.degrees(math.acos(max(-1.0, min(1.0, p_radar[0] / max(rng, 1e-9)))))
+        return 0 < rng < 0.98 * self.profile.max_range and off < self.profile.field_of_view_deg / 2
+
+    def radar_dwell(self, t0: float, cue: Cue, seed: int) -> RadarObservation:
+        """Synthesize the dwell starting at ``t0`` and process it with ``cue``."""
+        targets, strongest, best_snr = [], None, -math.inf
+        rng = np.random.default_rng(seed)
+        for intr in self.scenario.intruders:
+            p, v, a = self._radar_frame_motion(t0, intr)
+            pc = p + v * self.t_ref + 0.5 * a * self.t_ref**2
+            if not self._visible_to_radar(pc):
+                continue
+            snr = float(link_budget.per_sample_snr(self.profile, np.linalg.norm(pc), intr.rcs_m2))
+            amp = math.sqrt(snr) * np.exp(2j * math.pi * rng.random())
+            targets.append(Target.cartesian(p, v, a, amplitude=amp))
+            gain = abs(np.vdot(self.profile.steering_vector(pc / np.linalg.norm(pc)),
+                               self.profile.steering_vector(_cue_direction(cue, self.profile))))
+            if snr * gain**2 > best_snr:
+                best_snr, strongest = snr * gain**2, intr.id
+        if self.radar_model == "measurement":
+            fix, doa = self._measurement_fix(t0, cue)
+            return RadarObservation(t0 + self.t_ref, fix, doa, strongest, 0.0)
+        cube = self._syn.synthesize(targets, seed=seed)
+        t_start = time.perf_counter()
+        fix = estimate_range(cube, self.profile, cue, settings=self.range_settings)
+        doa = estimate_doa(cube, self.profile, fix) if fix.detected else None
+        return RadarObservation(t0 + self.t_ref, fix, doa, strongest,
+                                time.perf_counter() - t_start)
+
+    def _measurement_fix(self, t0: float, cue: Cue) -> tuple[RangeFix, DoaFix | None]:
+        """The explicit measurement-level option (module docstring): the intruder nearest
+        the cue, detected with the fitted probability, range, rate and DoA with errors of
+        their Cramer-Rao bounds."""
+        from radar.doa import doa_crlb
+        from radar.range_estimation import _crlb
+
+        own = self.scenario.ownship
+        tc = t0 + self.t_ref
+        u_cue = self.profile.mounting_matrix @ _cue_direction(cue, self.profile)
+        best = None
+        for intr in self.scenario.intruders:
+            rel = own.attitude(tc).T @ (intr.position(tc) - own.position(tc))
+            rng = float(np.linalg.norm(rel))
+            ang = math.acos(max(-1.0, min(1.0, float(rel @ u_cue) / max(rng, 1e-9))))
+            if self._visible_to_radar(self.profile.mounting_matrix.T @ rel) and (
+                    best is None or ang < best[0]):
+                best = (ang, intr, rel, rng)
+        miss = RangeFix(False, math.nan, math.nan, self.t_ref, -math.inf, math.inf, math.inf,
+                        "measurement-model")
+        if best is None or best[0] > math.radians(10):
+            return miss, None
+        _, intr, rel, rng = best
+        vrel = own.attitude(tc).T @ (intr.velocity(tc) - own.velocity(tc))
+        rate = float(rel @ vrel) / rng
+        snr_db = float(link_budget.per_sample_snr_db(self.profile, rng, intr.rcs_m2)
+                       + link_budget.coherent_gain_db(self.profile))
+        mid, width = MEASUREMENT_MODEL_FIT
+        if self._rng.random() > 1 / (1 + math.exp(-(snr_db - mid) / width)):
+            return miss, None
+        rs, vs = _crlb(self.profile, 10 ** (snr_db / 10))
+        fix = RangeFix(True, rng + rs * self._rng.standard_normal(),
+                       rate + vs * self._rng.standard_normal(), self.t_ref, snr_db, rs, vs,
+                       "measurement-model")
+        u_r = self.profile.mounting_matrix.T @ (rel / rng)
+        _, cov = doa_crlb(self.profile, u_r, 10 ** (snr_db / 10) / self.profile.n_rx,
+                          self.profile.mounting_matrix)
+        az, el = az_el_from_direction(rel)
+        e = np.linalg.cholesky(cov) @ self._rng.standard_normal(2)
+        az_m, el_m = float(az) + e[0], float(el) + e[1]
+        u_m = np.array([math.cos(el_m) * math.cos(az_m), math.cos(el_m) * math.sin(az_m),
+                        -math.sin(el_m)])
+        return fix, DoaFix(u_m, az_m, el_m, cov, snr_db - 10 * math.log10(self.profile.n_rx),
+                           "measurement-model")
+
+
+def _cue_direction(cue: Cue, profile: RadarProfile) -> np.ndarray:
+    u_b = np.array([math.cos(cue.el) * math.cos(cue.az), math.cos(cue.el) * math.sin(cue.az),
+                    -math.sin(cue.el)])
+    return profile.mounting_matrix.T @ u_b
