@@ -87,9 +87,10 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     """Best (range, rate, acceleration) cells of the grouped noncoherent search.
 
     Two levels: every (rate, acceleration) hypothesis on the coarse grid of the plain
-    ``N``-point group spectra (``4 n_best`` cells kept per acceleration), then each kept
+    ``N``-point group spectra (``6 n_best`` cells kept per acceleration), then each kept
     cell re-scored on the fine grid of the eq. 8 spectra (``L = 2N``, half the rate and
-    acceleration steps); the best ``n_best`` per acceleration are returned. Returns ``((range_m, rate_mps, accel_mps2, value), N, groups)``
+    acceleration steps, a range bin either side); the best ``n_best`` per acceleration are
+    returned. Returns ``((range_m, rate_mps, accel_mps2, value), N, groups)``
     with ``value`` normalised by the noise so that it averages ``groups`` on noise.
     """
     n_c, n_s = x.shape
@@ -145,7 +146,7 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     rows = as_strided(flat, shape=(flat.size - n_s + 1, n_s),
                       strides=(flat.itemsize, flat.itemsize))
     group_base = (np.arange(g) * n)[None, :]
-    keep = min(4 * n_best, rates.size * n_s)  # coarse cells per acceleration: the straddle
+    keep = min(6 * n_best, rates.size * n_s)  # coarse cells per acceleration: the straddle
     # loss of the plain N-point grid (up to 3.9 dB) is recovered on the fine level
 
     def one_accel(a: float):
@@ -161,16 +162,20 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
 
     v1, a1, r1 = (np.concatenate(c) for c in zip(*parallel_map(one_accel, accels, workers),
                                                  strict=True))
-    # fine level: the 3 x 3 half-steps around every coarse cell, on the eq. 8 spectra
-    off_v, off_a = np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5], indexing="ij")
+    # fine level: half steps in rate and acceleration and a bin either side in range (a
+    # coarse cell can straddle), on the eq. 8 spectra
+    off_v, off_a, off_r = np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5], [-1, 0, 1],
+                                      indexing="ij")
     v2 = v1[:, None] + off_v.ravel() * dv
     a2 = np.clip(a1[:, None] + off_a.ravel() * da, -accel_max, accel_max)
-    l_g, shift = track(v2, a2, n_fine)  # (K, 9, G)
-    r_idx = r1[:, None, None] + shift - pad
+    r2 = r1[:, None] + off_r.ravel()
+    l_g, shift = track(v2, a2, n_fine)  # (K, 27, G)
+    r_idx = r2[:, :, None] + shift - pad
     ok = (r_idx >= 0) & (r_idx < n_s)
     vals = np.where(ok, fine[np.arange(g), l_g, np.clip(r_idx, 0, n_s - 1)], 0.0).sum(-1)
     best = np.argmax(vals, axis=1)
     k = np.arange(v2.shape[0])
-    out = (r_axis[r1], v2[k, best], a2[k, best], vals[k, best].astype(float))
+    out = (np.clip(r2[k, best], 0, n_s - 1) * dr, v2[k, best], a2[k, best],
+           vals[k, best].astype(float))
     top = np.argsort(out[3])[::-1][: n_best * accels.size]
     return tuple(c[top] for c in out), n, g

@@ -183,12 +183,13 @@ def _grid_candidates(profile: RadarProfile, vc: ValidCue, g: Geometry,
 
 #: Gumbel fits of the refined statistic's maximum over noise-only dwells, per search:
 #: location ``ln(cells) + offset`` and ``scale``. Fitted to 64 radarlog77 noise dwells each
-#: (keystone at +-5.8 and +-50 m/s: offsets 1.68 and 1.50, scales 1.34 and 1.40; groups at
-#: +-2.9 m/s, |a| <= 2.8: -0.71, 1.60). The refinement's local maximisation makes a cell
-#: worth more than one exponential and widens the tail; a grouped search visits fewer
-#: independent acceleration cells than the eq. 17 count. tests/test_range_estimation.py
-#: re-checks the false-alarm rate.
-NULL_FITS = {"keystone": (1.6, 1.37), "groups": (-0.7, 1.6), "grid": (1.6, 1.37)}
+#: with ``sim.campaign.calibrate_null`` (keystone + PCA refinement at +-5.8 and +-50 m/s:
+#: offsets 2.79 and 2.28, scales 1.44 and 1.83, pooled to 2.5 and 1.65; groups at
+#: +-2.9 m/s, |a| <= 2.8: -0.71, 1.60). The refinement's local maximisation (over the PCA
+#: coefficients too) makes a cell worth more than one exponential and widens the tail; a
+#: grouped search visits fewer independent acceleration cells than the eq. 17 count.
+#: tests/test_range_estimation.py re-checks the false-alarm rate.
+NULL_FITS = {"keystone": (2.5, 1.65), "groups": (-0.7, 1.6), "grid": (1.6, 1.37)}
 
 
 def _threshold(cells: float, pfa: float, search: str, fits: dict | None = None) -> float:
@@ -423,10 +424,13 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
                         label)
     if search != "grid":
         cand = cand.top(settings.candidates * (4 if search == "groups" else 1))
-    if method == "ml-pca":
-        n_pca = pca_components(g.duration, profile.f0, settings.pca_accel_noise,
-                               settings.coherence_min)
-        basis = MotionBasis("pca-ncv", 1 + max(1, n_pca), g.t_ref, g.duration)
+    if method == "ml-pca" or (method == "auto" and order == 1 and search != "grid"):
+        # nearly constant velocity: the PCA basis of the NCV model (001 sec. VI-B, "the
+        # better choice for practical implementations") absorbs the velocity wander that a
+        # straight line cannot follow over a long dwell
+        n_pca = max(1, pca_components(g.duration, profile.f0, settings.pca_accel_noise,
+                                      settings.coherence_min))
+        basis = MotionBasis("pca-ncv", 1 + n_pca, g.t_ref, g.duration)
         label = f"{label}+ml-pca{n_pca}"
     else:
         basis = MotionBasis("poly", order, g.t_ref, g.duration)
