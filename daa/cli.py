@@ -1,11 +1,15 @@
-"""``daa`` command line (CONTRACT.md 7). User mistakes exit 2 with one line, never a traceback."""
+"""``daa`` command line (CONTRACT.md 7). User mistakes exit 2 with one line, never a traceback.
+
+* ``daa run``: the application (:mod:`daa.app`); with no arguments the built-in demo.
+* ``daa listen``: the ground-station view of a vehicle's tracks (:mod:`daa.listen`).
+* ``daa replay FILE``: re-run a recording's inputs and check the tracks (:mod:`daa.record`).
+* ``daa curves``: the papers' range-estimation experiments (:mod:`sim.curves`).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
 
 from daa import __version__
 
@@ -14,43 +18,145 @@ class UsageError(Exception):
     """A user mistake on the command line: printed as one line, exit code 2."""
 
 
-def _run(args: argparse.Namespace) -> int:
-    from radar import PROFILES
-    from sim import link_budget
-    from sim.scenario import builtin_scenario, load_scenario
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line and exit 2, like every other user mistake
+        raise UsageError(f"{self.prog}: {message}")
 
-    sc = load_scenario(args.scenario) if args.scenario else builtin_scenario("demo")
-    duration = sc.duration_s if args.duration is None else args.duration
-    if not duration > 0:
-        raise UsageError(f"--duration must be positive, got {duration}")
-    prof = PROFILES[sc.radar_profile]
-    print(f"daa {__version__}: scenario '{sc.name}' ({sc.source}), {duration:g} s, "
-          f"{len(sc.intruders)} intruders, radar '{prof.name}' "
-          f"(max range {prof.max_range:.0f} m, dwell {prof.dwell_time:.3f} s)")
-    need = 16.0 - link_budget.coherent_gain_db(prof)
-    for intr in sc.intruders:
-        t = np.linspace(0.0, duration, 601)
-        rng = np.linalg.norm(intr.position(t) - sc.ownship.position(t), axis=-1)
-        r16 = link_budget.range_for_snr(prof, intr.rcs_m2, need)
-        print(f"  {intr.id:<12} range {rng[0]:7.0f} m -> min {rng.min():7.0f} m; "
-              f"radar reaches 16 dB clairvoyant SNR inside {min(r16, prof.max_range):6.0f} m")
-    print("no pipeline yet: the tracker and outputs land with the fusion and application issues")
-    return 0
+
+def _add_zenoh(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle", metavar="ID", help="vehicle id in the zenoh keys (ownship)")
+    p.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
+                   help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    p.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT",
+                   help="zenoh endpoint to connect to (repeatable)")
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="zenoh JSON5 config (TLS, access control); the flags amend it")
+    p.add_argument("--zenoh-mode", choices=("peer", "client"), help="default peer")
+
+
+def _zenoh_overrides(args) -> dict:
+    z = {}
+    if args.zenoh_listen:
+        z["listen"] = args.zenoh_listen
+    if args.zenoh_connect:
+        z["connect"] = args.zenoh_connect
+    if args.zenoh_config:
+        z["config"] = args.zenoh_config
+    if args.zenoh_mode:
+        z["mode"] = args.zenoh_mode
+    return z
+
+
+def _run_overrides(args) -> dict:
+    run = {k: v for k, v in {
+        "scenario": args.scenario, "duration_s": args.duration, "vehicle": args.vehicle,
+        "mode": args.mode, "radar_model": args.radar_model, "camera_source": args.camera,
+        "ownship_source": args.ownship, "track_rate_hz": args.track_rate,
+        "record": args.record}.items() if v is not None}
+    if args.fast:
+        run["fast"] = True
+    if args.status is not None:
+        run["status_view"] = args.status
+    mav = {k: v for k, v in {
+        "url": args.mavlink, "signing_key": args.mavlink_signing_key,
+        "adsb_rate_hz": args.adsb_rate, "obstacle_range_m": args.obstacle_range,
+        "system_id": args.mavlink_sysid}.items() if v is not None}
+    if args.no_mavlink:
+        mav["enabled"] = False
+    z = _zenoh_overrides(args)
+    if args.no_zenoh:
+        z["enabled"] = False
+    lg = {k: v for k, v in {"level": args.log_level, "file": args.log_file}.items()
+          if v is not None}
+    return {"run": run, "mavlink": mav, "zenoh": z, "log": lg}
+
+
+def _run(args: argparse.Namespace) -> int:
+    from daa.app import Application
+    from daa.config import load_config
+
+    if args.duration is not None and not args.duration > 0:
+        raise UsageError(f"--duration must be positive, got {args.duration:g}")
+    cfg = load_config(args.config, _run_overrides(args))
+    return Application(cfg).execute()
+
+
+def _listen(args: argparse.Namespace) -> int:
+    from daa.config import load_config
+    from daa.listen import listen
+
+    z = load_config(None, {"zenoh": _zenoh_overrides(args)}).zenoh
+    if args.duration is not None and not args.duration > 0:
+        raise UsageError(f"--duration must be positive, got {args.duration:g}")
+    return listen(z, args.vehicle or "ownship", as_json=args.json, duration_s=args.duration)
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from daa.messages import encode
+    from daa.record import replay
+
+    res = replay(args.file)
+    if args.json:
+        for m in res.messages:
+            sys.stdout.write(encode(m).decode() + "\n")
+    verdict = "identical" if res.identical else "DIFFERENT"
+    print(f"daa replay: {res.inputs} inputs, {res.track_messages} track messages "
+          f"({res.recorded_track_messages} recorded): {verdict}"
+          + (f"; first difference: {res.first_mismatch}" if res.first_mismatch else ""),
+          file=sys.stderr if args.json else sys.stdout)
+    return 0 if res.identical else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="daa", description="Onboard detect-and-avoid tracker")
+    ap = _Parser(prog="daa", description="Onboard detect-and-avoid tracker")
     ap.add_argument("--version", action="version", version=f"daa {__version__}")
-    sub = ap.add_subparsers(dest="command")
-    run = sub.add_parser("run", help="run the application (default: the built-in demo)")
+    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run the application (default: the built-in demo)",
+                         description="The detect-and-avoid application: simulated or live "
+                         "sources, radar, fusion, zenoh and MAVLink outputs. Settings come "
+                         "from --config FILE (TOML) and these flags; flags win.")
+    run.add_argument("--config", metavar="FILE", help="settings TOML (docs/interfaces.md)")
     run.add_argument("--scenario", metavar="FILE", help="scenario TOML (CONTRACT.md 4)")
     run.add_argument("--duration", type=float, metavar="S", help="seconds to run")
     run.add_argument("--fast", action="store_true", help="as fast as it computes")
-    run.add_argument("--vehicle", default="ownship", metavar="ID", help="vehicle id for keys")
-    run.add_argument("--zenoh-listen", action="append", default=[], metavar="ENDPOINT")
-    run.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT")
-    run.add_argument("--mavlink", default="udpout:127.0.0.1:14550", metavar="URL")
+    _add_zenoh(run)
+    run.add_argument("--no-zenoh", action="store_true", help="do not open a zenoh session")
+    run.add_argument("--mavlink", metavar="URL",
+                     help="pymavlink connection (default udpout:127.0.0.1:14550)")
+    run.add_argument("--no-mavlink", action="store_true", help="no MAVLink output")
+    run.add_argument("--mavlink-signing-key", metavar="FILE",
+                     help="sign MAVLink 2 and reject unsigned input")
+    run.add_argument("--mavlink-sysid", type=int, metavar="N", help="system id (default 1)")
+    run.add_argument("--adsb-rate", type=float, metavar="HZ", help="ADSB_VEHICLE rate (2)")
+    run.add_argument("--obstacle-range", type=float, metavar="M",
+                     help="OBSTACLE_DISTANCE_3D for tracks within M metres (off)")
+    run.add_argument("--ownship", choices=("scenario", "mavlink"),
+                     help="ownship from the scenario (default) or the autopilot")
+    run.add_argument("--camera", choices=("sim", "external"),
+                     help="simulated detector (default) or detections on daa/{v}/input/camera")
+    run.add_argument("--mode", choices=("fused", "camera", "radar"), help="sensors (fused)")
+    run.add_argument("--radar-model", choices=("signal", "measurement"),
+                     help="signal-level radar (default) or the explicit measurement model")
+    run.add_argument("--track-rate", type=float, metavar="HZ", help="track messages (2)")
+    run.add_argument("--record", metavar="FILE", help="record inputs and outputs (JSON lines)")
+    run.add_argument("--status", choices=("auto", "on", "off"),
+                     help="live terminal view (auto: on a terminal)")
+    run.add_argument("--log-level", choices=("debug", "info", "warning", "error"))
+    run.add_argument("--log-file", metavar="FILE", help="structured (JSON lines) log")
     run.set_defaults(func=_run)
+
+    lis = sub.add_parser("listen", help="ground-station view of a vehicle's tracks")
+    _add_zenoh(lis)
+    lis.add_argument("--json", action="store_true", help="one JSON message per line")
+    lis.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    lis.set_defaults(func=_listen)
+
+    rep = sub.add_parser("replay", help="re-run a recording and compare the tracks")
+    rep.add_argument("file", metavar="FILE")
+    rep.add_argument("--json", action="store_true", help="print the replayed track messages")
+    rep.set_defaults(func=_replay)
+
     from sim import curves
 
     cur = sub.add_parser("curves", help="reproduce the papers' range-estimation figures",
@@ -61,11 +167,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     ap = build_parser()
-    args = ap.parse_args(argv)
-    if args.command is None:
-        args = ap.parse_args(["run", *(argv or [])])
     try:
+        if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
+            argv = ["run", *argv]
+        args = ap.parse_args(argv)
         return args.func(args)
     except (UsageError, ValueError, OSError) as exc:
         print(f"daa: error: {exc}", file=sys.stderr)

@@ -22,11 +22,13 @@ class TrackState:
     velocity_ned_mps: np.ndarray
     cov_ned: np.ndarray  # 6 x 6, position then velocity
     rel_ned_m: np.ndarray
+    rel_vel_ned_mps: np.ndarray
     range_m: float
     az_rad: float
     el_rad: float
     sources: tuple[str, ...]
     has_range: bool
+    last_update_t: float
 
     @property
     def cov_rel_ned_m2(self) -> np.ndarray:
@@ -39,5 +41,6 @@ def track_state(tr: Track, t: float, own: OwnshipState) -> TrackState:
     rel = x[:3] - own.position_ned_m
     az, el = az_el_from_direction(own.ned_from_body.T @ rel)
     return TrackState(tr.track_id, float(t), tr.status, x[:3].copy(), x[3:].copy(),
-                      0.5 * (p + p.T), rel, float(np.linalg.norm(rel)), float(az), float(el),
-                      tuple(sorted(tr.sources)), tr.filter.has_range)
+                      0.5 * (p + p.T), rel, x[3:] - own.velocity_ned_mps,
+                      float(np.linalg.norm(rel)), float(az), float(el),
+                      tuple(sorted(tr.sources)), tr.filter.has_range, float(tr.last_update_t))

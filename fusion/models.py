@@ -34,12 +34,12 @@ def cv_transition(dt: float) -> np.ndarray:
 def cv_noise(dt: float, q: float) -> np.ndarray:
     """Discretised white-acceleration noise over ``dt`` for intensity ``q``."""
     dt = abs(dt)
-    b = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
-    return np.kron(b, np.eye(3))
-
-
-def fx_cv(x: np.ndarray, dt: float) -> np.ndarray:
-    return cv_transition(dt) @ x
+    out = np.zeros((6, 6))
+    i = np.arange(3)
+    out[i, i] = q * dt**3 / 3
+    out[i, i + 3] = out[i + 3, i] = q * dt**2 / 2
+    out[i + 3, i + 3] = q * dt
+    return out
 
 
 @dataclass(frozen=True)
@@ -53,25 +53,29 @@ class OwnshipState:
 
 
 def hx_bearing(x: np.ndarray, own: OwnshipState) -> np.ndarray:
-    rel_b = own.ned_from_body.T @ (x[:3] - own.position_ned_m)
+    """``(az, el)`` of state(s) ``x`` (..., 6) seen from the ownship: (..., 2)."""
+    rel_b = (np.asarray(x)[..., :3] - own.position_ned_m) @ own.ned_from_body  # R^T rel
     az, el = az_el_from_direction(rel_b)
-    return np.array([float(az), float(el)])
+    return np.stack([az, el], axis=-1)
 
 
 def hx_range_rate(x: np.ndarray, own: OwnshipState) -> np.ndarray:
-    rel = x[:3] - own.position_ned_m
-    rng = float(np.linalg.norm(rel))
-    return np.array([rng, float(rel @ (x[3:] - own.velocity_ned_mps)) / max(rng, 1e-6)])
+    """``(range, range rate)`` of state(s) ``x`` (..., 6): (..., 2)."""
+    x = np.asarray(x)
+    rel = x[..., :3] - own.position_ned_m
+    rng = np.linalg.norm(rel, axis=-1)
+    rate = np.sum(rel * (x[..., 3:] - own.velocity_ned_mps), axis=-1) / np.maximum(rng, 1e-6)
+    return np.stack([rng, rate], axis=-1)
 
 
 def hx_range(x: np.ndarray, own: OwnshipState) -> np.ndarray:
-    return np.array([float(np.linalg.norm(x[:3] - own.position_ned_m))])
+    return np.linalg.norm(np.asarray(x)[..., :3] - own.position_ned_m, axis=-1)[..., None]
 
 
 def residual_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a - b`` with the first component (azimuth) wrapped to [-pi, pi)."""
+    """``a - b`` (..., 2) with the first component (azimuth) wrapped to [-pi, pi)."""
     d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-    d[0] = (d[0] + np.pi) % (2 * np.pi) - np.pi
+    d[..., 0] = (d[..., 0] + np.pi) % (2 * np.pi) - np.pi
     return d
 
 
@@ -80,9 +84,12 @@ def residual_plain(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def mean_angles(sigmas: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Weighted mean of (az, el) sigma points with a circular mean for the azimuth."""
-    az = np.arctan2(weights @ np.sin(sigmas[:, 0]), weights @ np.cos(sigmas[:, 0]))
-    return np.array([az, weights @ sigmas[:, 1]])
+    """Weighted mean of (az, el) sigma points (..., n, 2): a circular mean for the azimuth,
+    taken about the first point so that large, opposite-signed weights cancel exactly."""
+    ref = sigmas[..., :1, :]
+    d = residual_angles(sigmas, ref)
+    return residual_angles(ref[..., 0, :] + np.einsum("...nk,n->...k", d, weights),
+                           np.zeros(2))
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,10 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints
 
 from frames import az_el_from_direction
-from fusion.imm import repair
+from fusion import ut
+from fusion.ut import repair
 from fusion.models import OwnshipState
 from fusion.track import Track
 from radar import Cue, RadarProfile
@@ -131,12 +131,11 @@ class RadarScheduler:
             vrel = x[3:] - own.velocity_ned_mps
             omega = float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, 1e-6))
             return Cue(az, el, los_rate=omega)
-        pts = MerweScaledSigmaPoints(6, alpha=1e-2, beta=2.0, kappa=0.0)
-        sig = pts.sigma_points(x, repair(cov))
+        sig = ut.sigma_points(x, repair(cov))
         kin = np.array([_range_kinematics(s, own) for s in sig])
-        mean = pts.Wm @ kin
+        mean = kin[0] + ut.WM @ (kin - kin[0])
         d = kin - mean
-        std = np.sqrt(np.maximum(np.diag((d * pts.Wc[:, None]).T @ d), 0.0))
+        std = np.sqrt(np.maximum(np.diag((d * ut.WC[:, None]).T @ d), 0.0))
         t_half = p.dwell_time / 2
         rng, rate, acc = mean
         w_acc = st.sigma_k * std[2] + st.accel_margin_mps2

@@ -25,8 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from frames import direction_from_az_el
-from filterpy.kalman import MerweScaledSigmaPoints
-
+from fusion import ut
 from fusion.imm import IMM, repair
 from fusion.models import MeasurementModel, OwnshipState, cv_noise, cv_transition
 
@@ -34,12 +33,7 @@ from fusion.models import MeasurementModel, OwnshipState, cv_noise, cv_transitio
 def predicted_measurement(x, p, model: MeasurementModel, own: OwnshipState, z=None, r=None):
     """Unscented transform of ``N(x, p)`` through ``model``: predicted mean and covariance,
     or, given ``z`` and ``r``, the innovation and its covariance."""
-    points = MerweScaledSigmaPoints(6, alpha=1e-2, beta=2.0, kappa=0.0)
-    sig = points.sigma_points(x, repair(p))
-    zs = np.array([model.hx(s, own) for s in sig])
-    zm = model.mean(zs, points.Wm) if model.mean else points.Wm @ zs
-    d = np.array([model.residual(zz, zm) for zz in zs])
-    s = (d * points.Wc[:, None]).T @ d
+    zm, s, _ = ut.measurement(np.asarray(x, dtype=float), repair(p), model, own)
     if z is None:
         return zm, s
     return model.residual(z, zm), s + r
@@ -58,10 +52,10 @@ class Measurement:
 
 
 class RangeBank:
-    """Weighted IMMs along one bearing (module docstring)."""
+    """Weighted IMMs along one bearing (module docstring), filtered as one batch."""
 
-    def __init__(self, components: list[IMM], weights: np.ndarray) -> None:
-        self.components = components
+    def __init__(self, imm: IMM, weights: np.ndarray) -> None:
+        self.imm = imm
         self.weights = np.asarray(weights, dtype=float) / np.sum(weights)
         self._moments()
 
@@ -80,55 +74,62 @@ class RangeBank:
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(u, t1)
         ang_sigma = math.sqrt(max(float(np.max(np.linalg.eigvalsh(cov))), 1e-10))
-        comps = []
-        for r in ranges_m:
-            x = np.zeros(6)
-            x[:3] = own.position_ned_m + r * u
-            sr = range_sigma_frac * r
-            sc = max(3 * ang_sigma * r, 1.0)
-            p = np.zeros((6, 6))
-            p[:3, :3] = sr**2 * np.outer(u, u) + sc**2 * (np.outer(t1, t1) + np.outer(t2, t2))
-            p[3:, 3:] = velocity_sigma_mps**2 * np.eye(3)
-            comps.append(IMM(x, p, **imm_kwargs))
-        w = np.ones(len(comps)) if prior is None else np.array([max(prior(r), 1e-6)
-                                                                for r in ranges_m])
-        return cls(comps, w)
+        ranges = np.asarray(ranges_m, dtype=float)
+        xs = np.zeros((len(ranges), 6))
+        xs[:, :3] = own.position_ned_m + ranges[:, None] * u
+        ps = np.zeros((len(ranges), 6, 6))
+        sr = range_sigma_frac * ranges
+        sc = np.maximum(3 * ang_sigma * ranges, 1.0)
+        across = np.outer(t1, t1) + np.outer(t2, t2)
+        ps[:, :3, :3] = sr[:, None, None]**2 * np.outer(u, u) + sc[:, None, None]**2 * across
+        ps[:, 3:, 3:] = velocity_sigma_mps**2 * np.eye(3)
+        w = np.ones(len(ranges)) if prior is None else np.array([max(prior(r), 1e-6)
+                                                                 for r in ranges])
+        return cls(IMM(xs, ps, **imm_kwargs), w)
 
     def copy(self) -> RangeBank:
-        return RangeBank([c.copy() for c in self.components], self.weights.copy())
+        return RangeBank(self.imm.copy(), self.weights.copy())
+
+    @property
+    def qs(self) -> tuple[float, ...]:
+        return self.imm.qs
+
+    @property
+    def mu(self) -> np.ndarray:
+        """Model probabilities, averaged over the components."""
+        return self.weights @ self.imm.mu
 
     def _moments(self) -> None:
-        xs = np.array([c.x for c in self.components])
+        xs, ps = self.imm.x, self.imm.P
         self.x = self.weights @ xs
-        self.P = sum(w * (c.P + np.outer(c.x - self.x, c.x - self.x))
-                     for w, c in zip(self.weights, self.components, strict=True))
+        d = xs - self.x
+        self.P = np.einsum("k,kab->ab", self.weights, ps + d[:, :, None] * d[:, None, :])
 
     def predict(self, dt: float) -> None:
-        for c in self.components:
-            c.predict(dt)
+        self.imm.predict(dt)
         self._moments()
 
     def update(self, z, r, model: MeasurementModel, own: OwnshipState) -> float:
-        logl = np.array([c.update(z, r, model, own) for c in self.components])
+        logl = self.imm.update(z, r, model, own)
         top = float(np.max(logl))
-        w = self.weights * np.exp(logl - top)
+        w = self.weights * np.exp(logl - top) if math.isfinite(top) else np.zeros_like(logl)
         total = float(w.sum())
-        if total > 0 and math.isfinite(top):
-            self.weights = w / total
-            keep = self.weights > 1e-6
-            self.components = [c for c, k in zip(self.components, keep, strict=True) if k]
-            self.weights = self.weights[keep] / self.weights[keep].sum()
+        if total > 0:
+            w = w / total
+            keep = np.flatnonzero(w > 1e-6)
+            self.imm = self.imm.take(keep)
+            self.weights = w[keep] / w[keep].sum()
         self._moments()
         return top + math.log(total) if total > 0 else -math.inf
 
     def collapse(self) -> IMM:
-        return self.components[int(np.argmax(self.weights))]
+        return self.imm.take(int(np.argmax(self.weights)))
 
     def reweight(self, likelihood) -> None:
-        """Multiply the component weights by ``likelihood(range_m)`` (negative information,
-        e.g. a radar dwell that saw nothing), ``range_m`` of each component's mean."""
-        own_free = np.array([likelihood(c.x[:3]) for c in self.components])
-        w = self.weights * np.maximum(own_free, 1e-12)
+        """Multiply the component weights by ``likelihood(position)`` (negative
+        information, e.g. a radar dwell that saw nothing), at each component's mean."""
+        lik = np.array([likelihood(x[:3]) for x in self.imm.x])
+        w = self.weights * np.maximum(lik, 1e-12)
         self.weights = w / w.sum()
         self._moments()
 
@@ -166,8 +167,7 @@ class TrackFilter:
         if dt == 0:
             return x, p
         f = cv_transition(dt)
-        imm = self.state if isinstance(self.state, IMM) else self.state.components[0]
-        q = float(imm.mu @ np.array(imm.qs))
+        q = float(self.state.mu @ np.array(self.state.qs))
         return f @ x, f @ p @ f.T + cv_noise(dt, q)
 
     def _step(self, m: Measurement) -> float:

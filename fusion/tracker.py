@@ -17,9 +17,9 @@ position uncertainty grows beyond ``max_position_sigma_m``, or (tentative) after
 ``tentative_timeout_s`` without a detection.
 
 Radar results come back for the track whose cue produced them. A fix is fused when it is
-detected, its DoA agrees with the track's bearing (a bright intruder elsewhere in the beam's
-sidelobes is rejected there) and, for a ranged track, its range / rate innovation passes
-the gate. Before a track has a range, a dwell that saw nothing is negative information: it
+detected, its DoA agrees with the track's bearing and, for a ranged track, its range / rate
+innovation passes the gate. A fix whose DoA disagrees is a bright intruder elsewhere, seen
+in the beam's sidelobes: it is offered to the track whose bearing it matches. Before a track has a range, a dwell that saw nothing is negative information: it
 re-weights the range bank by the probability of missing a target at each range.
 """
 
@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from fusion.imm import IMM
+from fusion.messages import TrackState, track_state
 from fusion.models import BEARING, RANGE_RATE, OwnshipState
 from fusion.track import Measurement, RangeBank, Track, TrackFilter, predicted_measurement
 
@@ -85,7 +86,7 @@ class RadarResult:
     """What one radar dwell returns to the tracker: the cued track, the ownship at the
     fix's time, the :class:`radar.RangeFix` and, if run, the :class:`radar.DoaFix`."""
 
-    track_id: str
+    track_id: str | None  # None: an uncued (raster) dwell, associated by position
     t_s: float  # the fix's t_ref in scenario / UNIX time
     own: OwnshipState
     fix: object
@@ -107,6 +108,7 @@ class Tracker:
     tracks: dict = field(default_factory=dict)
     _ids: itertools.count = field(default_factory=lambda: itertools.count(1))
     _pending: list = field(default_factory=list)
+    _reported_deleted: set = field(default_factory=set)
 
     # ---- camera ----------------------------------------------------------------------
     def process_camera(self, t: float, detections, own: OwnshipState) -> None:
@@ -202,13 +204,18 @@ class Tracker:
         return tr
 
     # ---- radar -------------------------------------------------------------------------
-    def process_radar(self, res: RadarResult) -> bool:
-        """Fuse a radar dwell's result into the track that cued it; True if fused."""
+    def process_radar(self, res: RadarResult, cued: bool = True) -> bool:
+        """Fuse a radar dwell's result into the track that cued it; True if fused. A fix
+        whose DoA belongs to another track (a bright intruder seen in the sidelobes) is
+        offered to that track instead (``cued=False``)."""
+        if res.track_id is None:
+            return self._process_uncued(res)
         st = self.settings
         tr = self.tracks.get(res.track_id)
         if tr is None or tr.status == "deleted":
             return False
-        tr.radar_tries += 1
+        if cued:
+            tr.radar_tries += 1
         fix = res.fix
         doa_ok = None
         if fix.detected and res.doa is not None:
@@ -216,10 +223,9 @@ class Tracker:
             # come from the cued bearing (DoA within the gate, with a floor for array errors)
             zd = np.array([res.doa.az, res.doa.el])
             rd = np.asarray(res.doa.cov) + st.doa_floor_rad**2 * np.eye(2)
-            y, s_d = tr.filter.innovation(zd, rd, BEARING, res.own, res.t_s)
-            doa_ok = float(y @ np.linalg.solve(s_d, y)) <= st.gate_chi2
+            doa_ok = self._doa_distance(tr, res, zd, rd) <= st.gate_chi2
             if not doa_ok:
-                return False
+                return cued and self._reassociate(res, zd, rd)
         elif fix.detected and not tr.filter.has_range:
             return False  # nothing ties a fix without DoA to this bearing
         if not fix.detected:
@@ -245,6 +251,36 @@ class Tracker:
             tr.filter.add(Measurement(res.t_s, zd, rd, BEARING, res.own, "doa"))
             tr.sources.add("doa")
         self.maintain(max(tr.last_update_t, res.t_s))
+        return True
+
+    @staticmethod
+    def _doa_distance(tr: Track, res: RadarResult, zd, rd) -> float:
+        y, s_d = tr.filter.innovation(zd, rd, BEARING, res.own, res.t_s)
+        return float(y @ np.linalg.solve(s_d, y))
+
+    def _reassociate(self, res: RadarResult, zd, rd) -> bool:
+        """The live track nearest the fix's DoA inside the gate, if any, gets the fix."""
+        best = None
+        for other in self.live():
+            if other.track_id != res.track_id:
+                d2 = self._doa_distance(other, res, zd, rd)
+                if d2 <= self.settings.gate_chi2 and (best is None or d2 < best[0]):
+                    best = (d2, other.track_id)
+        return best is not None and self.process_radar(replace(res, track_id=best[1]),
+                                                       cued=False)
+
+    def _process_uncued(self, res: RadarResult, gate_m: float = 60.0) -> bool:
+        """Radar-only operation: a detected fix with a DoA is a 3-D position; it feeds the
+        ranged track within ``gate_m`` of it or starts a new one."""
+        if not (res.fix.detected and res.doa is not None):
+            return False
+        own = res.own
+        pos = own.position_ned_m + own.ned_from_body @ (res.fix.range * np.asarray(res.doa.u))
+        for tr in self.live():
+            if tr.filter.has_range and np.linalg.norm(
+                    tr.filter.predicted(max(res.t_s, tr.filter.t))[0][:3] - pos) < gate_m:
+                return self.process_radar(replace(res, track_id=tr.track_id))
+        self.start_from_fix(res.t_s, pos, own)
         return True
 
     # ---- management ----------------------------------------------------------------------
@@ -296,6 +332,19 @@ class Tracker:
                 keep, drop = (a, b) if len(a.sources) >= len(b.sources) else (b, a)
                 drop.status = "deleted"
                 keep.sources |= drop.sources
+
+    def report(self, t: float, own: OwnshipState) -> list[TrackState]:
+        """Maintain at ``t``, then the output states: every live track and, once, each
+        track deleted since the last report (so subscribers can drop it)."""
+        self.maintain(t)
+        out = []
+        for tr in self.tracks.values():
+            if tr.status == "deleted":
+                if tr.track_id in self._reported_deleted:
+                    continue
+                self._reported_deleted.add(tr.track_id)
+            out.append(track_state(tr, t, own))
+        return out
 
     def live(self) -> list[Track]:
         return [tr for tr in self.tracks.values() if tr.status != "deleted"]

@@ -7,25 +7,44 @@ from what the tracker knew when the dwell started), each fix delivered a dwell p
 ``output_rate_hz``. The tracker therefore sees late radar fixes exactly as it will live.
 ``mode`` is ``fused``, ``camera`` (no radar) or ``radar`` (no camera: the radar scans a
 raster of beam positions and starts tracks from range + DoA fixes).
+
+Every tracker input goes through :func:`fusion.apply_input` as a value
+(:class:`fusion.CameraFrame`, :class:`fusion.RadarResult`, :class:`fusion.Tick`), and
+``on_input`` sees each one first: that is what the application records and replays.
+By default a dwell is processed inline and its fix delivered ``radar_processing_s`` after
+the dwell ends (deterministic, for ``--fast`` and tests). Given a ``radar_worker`` (a
+:class:`RadarProcess`), as the application has in real time, dwells are processed in
+another process while camera frames and outputs go on in this one (the radar's Python
+would otherwise hold the GIL and starve the main loop); a fix is delivered when its
+computation is done (never before its dwell has ended) and the next dwell starts then:
+the real processing time is the latency.
 """
 
 from __future__ import annotations
 
 import heapq
 import itertools
+import logging
 import math
+import multiprocessing
+import signal
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fusion.messages import TrackState, track_state
+from fusion.inputs import CameraFrame, Tick, apply_input
+from fusion.messages import TrackState
 from fusion.scheduler import RadarScheduler, SchedulerSettings
 from fusion.tracker import RadarResult, Tracker, TrackerSettings
-from radar import PROFILES, Cue, RadarProfile
-from sim.scenario import Scenario
-from sim.sensors import RadarObservation, ScenarioSensors
+from radar import PROFILES, Cue, RadarProfile, RangeSettings
+from sim.scenario import Ownship, Scenario
+from sim.sensors import OwnshipSnapshot, RadarObservation, ScenarioSensors
 from vision import CameraModel, DetectorSettings, frame_times
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -41,12 +60,23 @@ class RunSettings:
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
     scheduler: SchedulerSettings = field(default_factory=SchedulerSettings)
     raster_az_deg: tuple[float, ...] = (-40.0, -20.0, 0.0, 20.0, 40.0)
+    simulate_camera: bool = True  # False: detections only arrive by inject_camera
 
     def __post_init__(self) -> None:
         if self.mode not in ("fused", "camera", "radar"):
             raise ValueError(f"mode must be fused, camera or radar, got {self.mode!r}")
         if not self.output_rate_hz > 0 or self.radar_processing_s < 0:
             raise ValueError("output_rate_hz must be > 0 and radar_processing_s >= 0")
+
+
+def make_tracker(sensors: ScenarioSensors, settings: RunSettings) -> Tracker:
+    """The tracker of a run: its settings and the sensor models it consults (the camera's
+    image bounds, the radar's miss probability, the camera's detectability by range).
+    Replay builds it the same way."""
+    return Tracker(settings.tracker, in_image=sensors.in_image,
+                   radar_available=settings.mode != "camera",
+                   miss_likelihood=sensors.miss_likelihood,
+                   range_prior=sensors.detectability)
 
 
 @dataclass
@@ -58,6 +88,7 @@ class RunLog:
     ownship: list[tuple[float, np.ndarray]] = field(default_factory=list)
     dwells: list[tuple[float, str, Cue, RadarObservation]] = field(default_factory=list)
     camera_frames: int = 0
+    radar_errors: int = 0
 
 
 class ScenarioRun:
@@ -66,25 +97,26 @@ class ScenarioRun:
 
     def __init__(self, scenario: Scenario, settings: RunSettings | None = None,
                  profile: RadarProfile | None = None, on_state: Callable | None = None,
-                 on_event: Callable | None = None) -> None:
+                 on_event: Callable | None = None, on_input: Callable | None = None,
+                 radar_worker: RadarProcess | None = None) -> None:
         self.scenario = scenario
         self.settings = st = settings or RunSettings()
         self.profile = profile or PROFILES[scenario.radar_profile]
         self.sensors = ScenarioSensors(scenario, self.profile, camera=st.camera,
                                        detector=st.detector, radar_model=st.radar_model)
-        self.tracker = Tracker(st.tracker, in_image=self.sensors.in_image,
-                               radar_available=st.mode != "camera",
-                               miss_likelihood=self.sensors.miss_likelihood,
-                               range_prior=self.sensors.detectability)
+        self.tracker = make_tracker(self.sensors, st)
         self.scheduler = RadarScheduler(self.profile, st.scheduler)
         self.log = RunLog()
         self.on_state = on_state
         self.on_event = on_event
+        self.on_input = on_input
+        self.radar_worker = radar_worker
         self.t = 0.0
         self._queue: list = []
         self._seq = itertools.count()
         self._raster = itertools.cycle(st.raster_az_deg)
-        if st.mode != "radar":
+        self._in_flight = None  # (t0, track id, cue, future) with a radar executor
+        if st.mode != "radar" and st.simulate_camera:
             for tf in frame_times(st.camera, 0.0, scenario.duration_s):
                 self._push(tf + st.camera.latency_s, "camera", tf)
         if st.mode != "camera":
@@ -98,21 +130,40 @@ class ScenarioRun:
 
     def step_until(self, t_end: float) -> None:
         """Process every event due up to ``t_end`` (scenario seconds)."""
+        self._collect_radar(t_end)
         while self._queue and self._queue[0][0] <= t_end:
             t, _, kind, payload = heapq.heappop(self._queue)
             self.t = t
             getattr(self, f"_on_{kind}")(t, payload)
         self.t = max(self.t, t_end)
 
+    def next_event_t(self) -> float:
+        """Time of the next queued event (inf if none; a dwell in flight is not one)."""
+        return self._queue[0][0] if self._queue else math.inf
+
+    @property
+    def radar_busy(self) -> bool:
+        return self._in_flight is not None
+
     def run(self) -> RunLog:
         self.step_until(self.scenario.duration_s)
         return self.log
+
+    def inject_camera(self, t_exposure: float, detections) -> None:
+        """Detections of one frame from outside (an external detector), fused now."""
+        self._feed(CameraFrame(t_exposure, tuple(detections),
+                               self.sensors.ownship(t_exposure), "external"))
+
+    def _feed(self, event):
+        if self.on_input:
+            self.on_input(event)
+        return apply_input(self.tracker, event)
 
     # ---- events -----------------------------------------------------------------------
     def _on_camera(self, t: float, t_exposure: float) -> None:
         dets = self.sensors.camera_frame(t_exposure)
         self.log.camera_frames += 1
-        self.tracker.process_camera(t_exposure, dets, self.sensors.ownship(t_exposure))
+        self._feed(CameraFrame(t_exposure, tuple(dets), self.sensors.ownship(t_exposure)))
         if self.on_event:
             self.on_event("camera", t_exposure, dets)
 
@@ -129,36 +180,117 @@ class ScenarioRun:
                 self._push(t0 + 0.2, "dwell", t0 + 0.2)  # nothing to look at yet
                 return
             tid, cue = pick[0].track_id, pick[1]
-        obs = self.sensors.radar_dwell(t0, cue, seed=self.scenario.seed * 100_003 + int(t0 * 1e3))
+        seed = self.scenario.seed * 100_003 + int(t0 * 1e3)
+        if self.radar_worker is not None:
+            snap = None if isinstance(self.scenario.ownship, Ownship) else OwnshipSnapshot.of(
+                self.sensors.ownship(t0 + self.sensors.t_ref))
+            try:
+                future = self.radar_worker.submit(t0, cue, seed, snap)
+            except Exception:  # a dead worker is restarted on the next submit
+                log.exception("radar worker refused the dwell at t=%.2f s", t0)
+                self.log.radar_errors += 1
+                self._push(t_end, "dwell", t_end)
+                return
+            self._in_flight = (t0, tid, cue, future)
+            return
+        obs = self.sensors.radar_dwell(t0, cue, seed=seed)
         self.log.dwells.append((t0, tid, cue, obs))
         self._push(t_end + st.radar_processing_s, "radar", (tid, obs))
         self._push(t_end, "dwell", t_end)
 
+    def _collect_radar(self, now: float) -> None:
+        """A dwell computed on the executor: deliver it (not before the dwell has ended)
+        and start the next one; a failed computation is logged and the radar goes on."""
+        if self._in_flight is None or not self._in_flight[3].done():
+            return
+        t0, tid, cue, future = self._in_flight
+        self._in_flight = None
+        t_ready = max(now, t0 + self.profile.dwell_time)
+        try:
+            obs = future.result()
+        except Exception:  # one bad dwell must not stop the radar
+            log.exception("radar dwell at t=%.2f s failed", t0)
+            self.log.radar_errors += 1
+        else:
+            self.log.dwells.append((t0, tid, cue, obs))
+            self._push(t_ready, "radar", (tid, obs))
+        self._push(t_ready, "dwell", t_ready)
+
     def _on_radar(self, t: float, payload) -> None:
         tid, obs = payload
         own = self.sensors.ownship(obs.t_ref_s)
-        if tid is None:  # radar-only: a detected fix with a DoA starts or feeds a track
-            if obs.fix.detected and obs.doa is not None:
-                pos = own.position_ned_m + own.ned_from_body @ (obs.fix.range * obs.doa.u)
-                near = [tr for tr in self.tracker.live() if tr.filter.has_range and np.linalg.norm(
-                    tr.filter.predicted(max(obs.t_ref_s, tr.filter.t))[0][:3] - pos) < 60.0]
-                tid = near[0].track_id if near else self.tracker.start_from_fix(
-                    obs.t_ref_s, pos, own).track_id
-            else:
-                return
-        self.tracker.process_radar(RadarResult(tid, obs.t_ref_s, own, obs.fix, obs.doa))
+        self._feed(RadarResult(tid, obs.t_ref_s, own, obs.fix, obs.doa))
         if self.on_event:
-            self.on_event("radar", obs.t_ref_s, obs)
+            self.on_event("radar", obs.t_ref_s, (tid, obs))
 
     def _on_output(self, t: float, _payload) -> None:
-        self.tracker.maintain(t)
         own = self.sensors.ownship(t)
-        states = [track_state(tr, t, own) for tr in self.tracker.live()]
+        states: list[TrackState] = self._feed(Tick(t, own))
         self.log.states.extend(states)
         self.log.truth.append((t, {i.id: i.position(t) for i in self.scenario.intruders}))
         self.log.ownship.append((t, own.position_ned_m))
         if self.on_state:
             self.on_state(t, states)
+
+
+# ---- radar in a worker process --------------------------------------------------------------
+_WORKER: ScenarioSensors | None = None
+
+
+def _init_worker(scenario: Scenario, profile: RadarProfile, settings: RunSettings,
+                 threads: int) -> None:
+    global _WORKER
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    _WORKER = ScenarioSensors(scenario, profile, camera=settings.camera,
+                              detector=settings.detector, radar_model=settings.radar_model,
+                              range_settings=RangeSettings(workers=threads))
+
+
+def _worker_dwell(t0: float, cue: Cue, seed: int, ownship) -> RadarObservation:
+    return _WORKER.radar_dwell(t0, cue, seed, ownship)
+
+
+class RadarProcess:
+    """Radar dwells of a scenario synthesised and processed in one worker process
+    (started with ``spawn``: the parent runs network threads, which ``fork`` would copy
+    mid-flight). ``ownship`` of a dwell is None for the scenario's scripted ownship, else an
+    :class:`OwnshipSnapshot`. A worker that dies is restarted on the next dwell."""
+
+    def __init__(self, scenario: Scenario, profile: RadarProfile | None = None,
+                 settings: RunSettings | None = None, threads: int = 1) -> None:
+        if not isinstance(scenario.ownship, Ownship):
+            raise ValueError("RadarProcess needs the scenario with its scripted ownship")
+        self._args = (scenario, profile or PROFILES[scenario.radar_profile],
+                      settings or RunSettings(), threads)
+        self._pool = self._start()
+
+    def _start(self) -> ProcessPoolExecutor:
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_init_worker, initargs=self._args)
+        self._warm = pool.submit(int)  # start the process and its imports now
+        return pool
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """Block until the worker has started (imports done), at most ``timeout_s``."""
+        try:
+            self._warm.result(timeout=timeout_s)
+            return True
+        except Exception:
+            return False
+
+    def submit(self, t0: float, cue: Cue, seed: int, ownship=None) -> Future:
+        try:
+            return self._pool.submit(_worker_dwell, t0, cue, seed, ownship)
+        except BrokenProcessPool:
+            log.warning("radar worker died: restarting it")
+            self._pool = self._start()
+            return self._pool.submit(_worker_dwell, t0, cue, seed, ownship)
+
+    def close(self) -> None:
+        """Stop now: a dwell in progress is abandoned."""
+        for proc in list(getattr(self._pool, "_processes", {}).values()):
+            proc.terminate()
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_scenario(scenario: Scenario, settings: RunSettings | None = None,

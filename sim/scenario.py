@@ -278,3 +278,31 @@ def builtin_scenario(name: str = "demo") -> Scenario:
     if not ref.is_file():
         raise ScenarioError(f"no built-in scenario '{name}'")
     return parse_scenario(tomllib.loads(ref.read_text(encoding="utf-8")), f"<builtin {name}>")
+
+
+def scenario_table(sc: Scenario) -> dict[str, Any]:
+    """The TOML document of ``sc`` (the inverse of :func:`parse_scenario`): recordings
+    carry it so that a replay rebuilds the same run."""
+
+    def vec(v) -> list[float]:
+        return [float(x) for x in v]
+
+    own = {"position_ned_m": vec(sc.ownship.position_ned_m),
+           "velocity_ned_mps": vec(sc.ownship.velocity_ned_mps),
+           "acceleration_ned_mps2": vec(sc.ownship.acceleration_ned_mps2)}
+    if sc.ownship.heading_deg is not None:
+        own["heading_deg"] = float(sc.ownship.heading_deg)
+    o = sc.origin
+    return {
+        "scenario": {"name": sc.name, "duration_s": float(sc.duration_s), "seed": int(sc.seed),
+                     "origin": {"lat": o.lat_deg, "lon": o.lon_deg, "alt_m": o.alt_m,
+                                "geoid_undulation_m": o.geoid_undulation_m}},
+        "ownship": own,
+        "intruder": [{"id": i.id, "position_ned_m": vec(i.position_ned_m),
+                      "velocity_ned_mps": vec(i.velocity_ned_mps),
+                      "acceleration_ned_mps2": vec(i.acceleration_ned_mps2),
+                      "rcs_m2": float(i.rcs_m2), "span_m": float(i.span_m)}
+                     for i in sc.intruders],
+        "radar": {"profile": sc.radar_profile,
+                  "mounting_rpy_deg": vec(sc.radar_mounting_rpy_deg)},
+    }

@@ -47,6 +47,33 @@ class RadarObservation:
     compute_s: float
 
 
+@dataclass(frozen=True)
+class OwnshipSnapshot:
+    """The ownship over one dwell: constant velocity from its state at ``t_s`` and a fixed
+    attitude. A live ownship is frozen into one to go to a radar worker process."""
+
+    t_s: float
+    position_ned_m: np.ndarray
+    velocity_ned_mps: np.ndarray
+    ned_from_body: np.ndarray
+
+    @classmethod
+    def of(cls, own: OwnshipState) -> OwnshipSnapshot:
+        return cls(own.t, own.position_ned_m, own.velocity_ned_mps, own.ned_from_body)
+
+    def position(self, t) -> np.ndarray:
+        return self.position_ned_m + self.velocity_ned_mps * (float(t) - self.t_s)
+
+    def velocity(self, t) -> np.ndarray:
+        return self.velocity_ned_mps
+
+    def acceleration(self, t) -> np.ndarray:
+        return np.zeros(3)
+
+    def attitude(self, t) -> np.ndarray:
+        return self.ned_from_body
+
+
 class ScenarioSensors:
     """Camera and radar observations of a scenario, seeded."""
 
@@ -104,9 +131,8 @@ class ScenarioSensors:
         return self.detector.frame(t, self.relative_body(t), spans)
 
     # ---- radar --------------------------------------------------------------------------
-    def _radar_frame_motion(self, t0: float, intruder) -> tuple[np.ndarray, np.ndarray,
-                                                                 np.ndarray]:
-        own = self.scenario.ownship
+    def _radar_frame_motion(self, t0: float, intruder, own) -> tuple[np.ndarray, np.ndarray,
+                                                                      np.ndarray]:
         tc = t0 + self.t_ref
         body_from_ned = own.attitude(tc).T
         radar_from_body = self.profile.mounting_matrix.T
@@ -121,12 +147,15 @@ class ScenarioSensors:
         off = math.degrees(math.acos(max(-1.0, min(1.0, p_radar[0] / max(rng, 1e-9)))))
         return 0 < rng < 0.98 * self.profile.max_range and off < self.profile.field_of_view_deg / 2
 
-    def radar_dwell(self, t0: float, cue: Cue, seed: int) -> RadarObservation:
-        """Synthesize the dwell starting at ``t0`` and process it with ``cue``."""
+    def radar_dwell(self, t0: float, cue: Cue, seed: int,
+                    ownship: OwnshipSnapshot | None = None) -> RadarObservation:
+        """Synthesize the dwell starting at ``t0`` and process it with ``cue``; ``ownship``
+        replaces the scenario's ownship for this dwell (a live one, frozen)."""
+        own = ownship or self.scenario.ownship
         targets, strongest, best_snr = [], None, -math.inf
         rng = np.random.default_rng(seed)
         for intr in self.scenario.intruders:
-            p, v, a = self._radar_frame_motion(t0, intr)
+            p, v, a = self._radar_frame_motion(t0, intr, own)
             pc = p + v * self.t_ref + 0.5 * a * self.t_ref**2
             if not self._visible_to_radar(pc):
                 continue
@@ -138,7 +167,7 @@ class ScenarioSensors:
             if snr * gain**2 > best_snr:
                 best_snr, strongest = snr * gain**2, intr.id
         if self.radar_model == "measurement":
-            fix, doa = self._measurement_fix(t0, cue)
+            fix, doa = self._measurement_fix(t0, cue, own)
             return RadarObservation(t0 + self.t_ref, fix, doa, strongest, 0.0)
         cube = self._syn.synthesize(targets, seed=seed)
         t_start = time.perf_counter()
@@ -147,14 +176,13 @@ class ScenarioSensors:
         return RadarObservation(t0 + self.t_ref, fix, doa, strongest,
                                 time.perf_counter() - t_start)
 
-    def _measurement_fix(self, t0: float, cue: Cue) -> tuple[RangeFix, DoaFix | None]:
+    def _measurement_fix(self, t0: float, cue: Cue, own) -> tuple[RangeFix, DoaFix | None]:
         """The explicit measurement-level option (module docstring): the intruder nearest
         the cue, detected with the fitted probability, range, rate and DoA with errors of
         their Cramer-Rao bounds."""
         from radar.doa import doa_crlb
         from radar.range_estimation import _crlb
 
-        own = self.scenario.ownship
         tc = t0 + self.t_ref
         u_cue = self.profile.mounting_matrix @ _cue_direction(cue, self.profile)
         best = None

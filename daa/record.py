@@ -1,0 +1,280 @@
+"""Recording (``daa run --record FILE``) and replay (``daa replay FILE``).
+
+Format ``daa.record/1``: JSON lines (docs/interfaces.md), one object per line with a
+``kind``:
+
+* ``header`` (first line): daa version, vehicle, the effective scenario as a TOML table
+  (origin included: live, the origin placed under the autopilot), and the settings the
+  tracker was built with;
+* ``input``: one tracker input (``event.type`` ``camera``, ``radar`` or ``tick``) with the
+  ownship state it was fused with, in the order the tracker saw them;
+* ``output``: one published message, ``key`` (a zenoh key expression, or
+  ``mavlink/<MESSAGE>``) and ``message`` as sent;
+
+each with ``t_wall`` (UNIX s). Inputs carry every float exactly (shortest repr; ``"nan"``,
+``"inf"``, ``"-inf"`` for non-finite ones, which are otherwise not JSON), so replay, which
+applies the inputs to a fresh tracker built from the header, reproduces every track
+message bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from daa import __version__
+from daa.clock import Every
+from daa.messages import encode, track_message
+from fusion import CameraFrame, OwnshipState, RadarResult, Tick, apply_input
+from radar import RangeFix
+from radar.doa import DoaFix
+from vision import CameraDetection
+
+RECORD_SCHEMA = "daa.record/1"
+
+
+# ---- exact codec of tracker inputs ----------------------------------------------------------
+def _num(x) -> float | str:
+    x = float(x)
+    return x if math.isfinite(x) else repr(x)
+
+
+def _arr(a) -> list:
+    return np.vectorize(_num, otypes=[object])(np.asarray(a, dtype=float)).tolist()
+
+
+def _own(o: OwnshipState) -> dict:
+    return {"t": _num(o.t), "p": _arr(o.position_ned_m), "v": _arr(o.velocity_ned_mps),
+            "R": _arr(o.ned_from_body)}
+
+
+def _own_from(d: dict) -> OwnshipState:
+    return OwnshipState(float(d["t"]), _array(d["p"]), _array(d["v"]), _array(d["R"]))
+
+
+def _array(v) -> np.ndarray:
+    return np.array(v, dtype=float)  # float() parses "nan" / "inf" / "-inf"
+
+
+def _plain(obj) -> dict:
+    """A frozen dataclass of numbers, strings and arrays as an exact JSON object."""
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, (str, bool, np.bool_)) or v is None:
+            out[f.name] = v if v is None or isinstance(v, str) else bool(v)
+        elif isinstance(v, np.ndarray):
+            out[f.name] = _arr(v)
+        else:
+            out[f.name] = _num(v)
+    return out
+
+
+def _from_plain(cls, d: dict):
+    kw = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in d:
+            continue
+        v = d[f.name]
+        if isinstance(v, list):
+            kw[f.name] = _array(v)
+        elif isinstance(v, (bool, type(None))) or (isinstance(v, str) and f.type != "float"):
+            kw[f.name] = v  # flags and names; a float field's "nan" / "inf" is parsed below
+        else:
+            kw[f.name] = float(v)
+    return cls(**kw)
+
+
+def event_to_json(event) -> dict:
+    if isinstance(event, CameraFrame):
+        return {"type": "camera", "t": _num(event.t_s), "source": event.source,
+                "own": _own(event.own), "detections": [_plain(d) for d in event.detections]}
+    if isinstance(event, RadarResult):
+        return {"type": "radar", "t": _num(event.t_s), "track_id": event.track_id,
+                "own": _own(event.own), "fix": _plain(event.fix),
+                "doa": None if event.doa is None else _plain(event.doa)}
+    if isinstance(event, Tick):
+        return {"type": "tick", "t": _num(event.t_s), "own": _own(event.own)}
+    raise TypeError(f"not a tracker input: {type(event).__name__}")
+
+
+def event_from_json(d: dict):
+    kind = d["type"]
+    own = _own_from(d["own"])
+    if kind == "camera":
+        dets = tuple(_from_plain(CameraDetection, x) for x in d["detections"])
+        return CameraFrame(float(d["t"]), dets, own, d["source"])
+    if kind == "radar":
+        fix = _from_plain(RangeFix, d["fix"])
+        doa = None if d["doa"] is None else _from_plain(DoaFix, d["doa"])
+        return RadarResult(d["track_id"], float(d["t"]), own, fix, doa)
+    if kind == "tick":
+        return Tick(float(d["t"]), own)
+    raise ValueError(f"unknown input type {kind!r}")
+
+
+# ---- writing ---------------------------------------------------------------------------------
+class Recorder:
+    """Appends ``daa.record/1`` lines to a file; thread-safe, flushed every second and on
+    :meth:`close`."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        try:
+            self._fh = self.path.open("w", encoding="utf-8")
+        except OSError as exc:
+            raise OSError(f"cannot write recording {self.path}: {exc.strerror}") from None
+        self._lock = threading.Lock()
+        self._last_flush = time.monotonic()
+        self.lines = 0
+
+    def _write(self, obj: dict) -> None:
+        line = json.dumps(obj, separators=(",", ":"), allow_nan=False)
+        with self._lock:
+            if self._fh.closed:
+                return
+            self._fh.write(line + "\n")
+            self.lines += 1
+            if time.monotonic() - self._last_flush > 1.0:
+                self._fh.flush()
+                self._last_flush = time.monotonic()
+
+    def header(self, vehicle: str, scenario_table: dict, settings: dict) -> None:
+        self._write({"kind": "header", "schema": RECORD_SCHEMA, "daa_version": __version__,
+                     "t_wall": time.time(), "vehicle": vehicle, "scenario": scenario_table,
+                     "settings": settings})
+
+    def input(self, event) -> None:
+        self._write({"kind": "input", "t_wall": time.time(), "event": event_to_json(event)})
+
+    def output(self, key: str, message: dict) -> None:
+        self._write({"kind": "output", "t_wall": time.time(), "key": key,
+                     "message": json.loads(encode(message))})
+
+    def close(self) -> None:
+        with self._lock:
+            if not self._fh.closed:
+                self._fh.flush()
+                self._fh.close()
+
+
+# ---- reading and replay -------------------------------------------------------------------
+def read_record(path: str | Path) -> tuple[dict, Iterator[dict]]:
+    """The header and an iterator over the remaining lines; ValueError if the file is not
+    a ``daa.record/1`` recording."""
+    path = Path(path)
+    try:
+        fh = path.open(encoding="utf-8")
+    except OSError as exc:
+        raise OSError(f"cannot read recording {path}: {exc.strerror}") from None
+    first = fh.readline()
+    try:
+        header = json.loads(first)
+    except json.JSONDecodeError:
+        fh.close()
+        raise ValueError(f"{path}: not a daa recording (first line is not JSON)") from None
+    if not isinstance(header, dict) or header.get("schema") != RECORD_SCHEMA:
+        fh.close()
+        raise ValueError(f"{path}: not a {RECORD_SCHEMA} recording")
+
+    def lines() -> Iterator[dict]:
+        with fh:
+            for n, line in enumerate(fh, start=2):
+                if not line.strip():
+                    continue
+                try:
+                    yield json.loads(line)
+                except json.JSONDecodeError:
+                    raise ValueError(f"{path}:{n}: not JSON (truncated recording?)") from None
+
+    return header, lines()
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    """What a replay reproduced: track messages compared, the first mismatch if any."""
+
+    inputs: int
+    track_messages: int
+    recorded_track_messages: int
+    mismatches: int
+    first_mismatch: str | None
+    messages: list
+
+    @property
+    def identical(self) -> bool:
+        return self.mismatches == 0 and self.track_messages == self.recorded_track_messages
+
+
+def replay(path: str | Path, progress=None) -> ReplayResult:
+    """Apply a recording's inputs to a fresh tracker and compare its track messages with
+    the recorded ones (module docstring)."""
+    header, lines = read_record(path)
+    tracker, origin, vehicle, conflict, track_every = _rebuild(header)
+    prefix = f"daa/{vehicle}/tracks/"
+    produced, recorded = [], []
+    n_in = 0
+    for rec in lines:
+        kind = rec.get("kind")
+        if kind == "input":
+            event = event_from_json(rec["event"])
+            n_in += 1
+            out = apply_input(tracker, event)
+            if isinstance(event, Tick) and track_every.due(event.t_s):
+                produced.extend(json.loads(encode(track_message(s, vehicle, origin, conflict)))
+                                for s in out)
+            if progress is not None:
+                progress(n_in)
+        elif kind == "output" and rec.get("key", "").startswith(prefix):
+            recorded.append(rec["message"])
+    bad = [k for k, (a, b) in enumerate(zip(produced, recorded, strict=False)) if a != b]
+    first = None
+    if bad:
+        a, b = produced[bad[0]], recorded[bad[0]]
+        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        first = (f"message {bad[0]} (track {b.get('track_id')}, t={b.get('t')}): "
+                 f"fields {', '.join(diff)} differ")
+    return ReplayResult(n_in, len(produced), len(recorded), len(bad), first, produced)
+
+
+def _rebuild(header: dict):
+    """Tracker, origin, vehicle, conflict settings and track-publication schedule of a
+    recording's header, built the way the application built them."""
+    from daa.config import _table
+    from fusion import TrackerSettings
+    from fusion.conflict import ConflictSettings
+    from radar import PROFILES
+    from sim.runner import RunSettings, make_tracker
+    from sim.scenario import parse_scenario
+    from sim.sensors import ScenarioSensors
+    from vision import CameraModel, DetectorSettings
+
+    sc = parse_scenario(header["scenario"], "<recording>")
+    st = header["settings"]
+    tracker = _table(TrackerSettings, TrackerSettings(), st["tracker"], "recorded [tracker]")
+    camera = _table(CameraModel, CameraModel(), st["camera"], "recorded camera")
+    detector = _table(DetectorSettings, DetectorSettings(), st["detector"], "recorded detector")
+    conflict = _table(ConflictSettings, ConflictSettings(), st["conflict"], "recorded [conflict]")
+    run = RunSettings(mode=st["mode"], tracker=tracker, camera=camera, detector=detector,
+                      radar_model=st["radar_model"])
+    sensors = ScenarioSensors(sc, PROFILES[sc.radar_profile], camera=camera, detector=detector,
+                              radar_model=st["radar_model"])
+    return (make_tracker(sensors, run), sc.origin, header["vehicle"], conflict,
+            Every(st["track_rate_hz"]))
+
+
+def settings_dict(obj) -> Any:
+    """A settings dataclass tree as plain JSON values (tuples as lists)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: settings_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (tuple, list)):
+        return [settings_dict(x) for x in obj]
+    return obj

@@ -1,0 +1,54 @@
+"""Batched unscented transform with filterpy's Merwe scaled sigma points.
+
+``alpha = 1e-2`` keeps the sigma points near the mean (a bank component can be a
+kilometre long along the line of sight and a metre across). Everything is vectorised over
+leading axes (models of an IMM, sigma points): filterpy's ``UnscentedKalmanFilter``
+object costs about a millisecond per update in Python, this a tenth of that, which is what
+keeps 15 Hz camera updates of a dozen range-bank components inside real time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints
+
+POINTS = MerweScaledSigmaPoints(6, alpha=1e-2, beta=2.0, kappa=0.0)
+WM, WC = POINTS.Wm, POINTS.Wc
+_SPREAD = POINTS.alpha**2 * (POINTS.n + POINTS.kappa)  # n + lambda
+
+
+def repair(p: np.ndarray, rel: float = 1e-12, floor: float = 1e-9) -> np.ndarray:
+    """Symmetric, positive definite version of covariance(s) (..., n, n): eigenvalues
+    clipped at ``max(floor, rel * largest)``. A bearing update can squeeze a km-long prior
+    to a metre across, and the update's subtraction then leaves round-off negative
+    eigenvalues."""
+    p = 0.5 * (p + np.swapaxes(p, -1, -2))
+    w, v = np.linalg.eigh(p)
+    lo = np.maximum(floor, rel * w[..., -1:])
+    if np.all(w >= lo):
+        return p
+    return (v * np.maximum(w, lo)[..., None, :]) @ np.swapaxes(v, -1, -2)
+
+
+def sigma_points(x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Merwe sigma points (..., 2n + 1, n) of N(x, p): the mean, then ``x +/- `` the
+    columns of the Cholesky factor of ``(n + lambda) p`` (``p`` positive definite)."""
+    d = np.swapaxes(np.linalg.cholesky(_SPREAD * p), -1, -2)
+    x = x[..., None, :]
+    return np.concatenate([x, x + d, x - d], axis=-2)
+
+
+def measurement(x: np.ndarray, p: np.ndarray, model, own):
+    """Unscented prediction of ``model`` for N(x, p) (leading axes batched): mean (..., m),
+    covariance (..., m, m) and state-measurement cross covariance (..., n, m)."""
+    xs = sigma_points(x, p)
+    zs = model.hx(xs, own)
+    if model.mean is not None:
+        zm = model.mean(zs, WM)
+    else:  # about the first point: the large opposite-signed weights then cancel exactly
+        zm = zs[..., 0, :] + np.einsum("...kj,k->...j", zs - zs[..., :1, :], WM)
+    dz = model.residual(zs, zm[..., None, :])
+    dx = xs - x[..., None, :]
+    s = np.einsum("...ki,k,...kj->...ij", dz, WC, dz)
+    c = np.einsum("...ki,k,...kj->...ij", dx, WC, dz)
+    return zm, s, c
