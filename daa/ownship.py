@@ -31,9 +31,13 @@ def origin_under(lat_deg: float, lon_deg: float, alt_m: float,
                  ownship_start_ned_m) -> GeodeticOrigin:
     """The origin that puts the geodetic point ``(lat, lon, alt AMSL)`` at
     ``ownship_start_ned_m`` in its local NED frame."""
-    here = GeodeticOrigin(float(lat_deg), float(lon_deg), float(alt_m))
-    lat0, lon0, alt0 = here.to_geodetic(-np.asarray(ownship_start_ned_m, dtype=float))
-    return GeodeticOrigin(float(lat0), float(lon0), float(alt0))
+    start = np.asarray(ownship_start_ned_m, dtype=float)
+    org = GeodeticOrigin(float(lat_deg), float(lon_deg), float(alt_m))
+    org = GeodeticOrigin(*(float(v) for v in org.to_geodetic(-start)))
+    for _ in range(3):  # the frames of two points differ by more than a shift: iterate to 1 um
+        err = org.to_ned(lat_deg, lon_deg, alt_m) - start
+        org = GeodeticOrigin(*(float(v) for v in org.to_geodetic(err)))
+    return org
 
 
 class _BootClock:

@@ -1,0 +1,248 @@
+"""End to end: ``daa run --fast`` on the built-in demo with zenoh and MAVLink on loopback,
+recorded; what goes out is checked against the schemas, the truth and the contract, and
+the recording replays to the same tracks."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+
+import jsonschema
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+import zenoh  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from daa.messages import load_schema  # noqa: E402
+
+DURATION_S = 14.0
+VEHICLE = "e2e"
+
+
+def free_port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def daa_cli(*args, timeout=180) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "daa.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+class UdpSink:
+    """Collects MAVLink packets sent to a UDP port."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.1)
+        self.port = self.sock.getsockname()[1]
+        self.parser = mav.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.messages = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.sock.recv(65535)
+            except TimeoutError:
+                continue
+            self.messages.extend(self.parser.parse_buffer(data) or [])
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.sock.close()
+
+
+@pytest.fixture(scope="module")
+def e2e(tmp_path_factory):
+    """One fast demo run; zenoh messages, MAVLink packets, the recording."""
+    tmp = tmp_path_factory.mktemp("e2e")
+    port = free_port()
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{port}"]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(conf)
+    received: list[tuple[str, dict]] = []
+    lock = threading.Lock()
+
+    def on_sample(sample) -> None:
+        with lock:
+            received.append((str(sample.key_expr), json.loads(sample.payload.to_bytes())))
+
+    sub = session.declare_subscriber(f"daa/{VEHICLE}/**", on_sample)
+    sink = UdpSink()
+    record = tmp / "run.jsonl"
+    try:
+        proc = daa_cli("run", "--fast", "--duration", str(DURATION_S), "--radar-model",
+                       "measurement", "--vehicle", VEHICLE, "--zenoh-connect",
+                       f"tcp/127.0.0.1:{port}", "--mavlink", f"udpout:127.0.0.1:{sink.port}",
+                       "--status", "off", "--record", str(record))
+        time.sleep(0.5)
+    finally:
+        sub.undeclare()
+        session.close()
+        sink.close()
+    return {"proc": proc, "zenoh": received, "mavlink": sink.messages, "record": record}
+
+
+def test_run_exits_0(e2e):
+    assert e2e["proc"].returncode == 0, e2e["proc"].stderr[-2000:]
+
+
+def test_every_zenoh_message_validates_against_its_schema(e2e):
+    validators = {s: jsonschema.Draft202012Validator(load_schema(s)) for s in (
+        "daa.track/1", "daa.status/1", "daa.camera_detections/1", "daa.radar_fix/1")}
+    kinds = defaultdict(int)
+    for key, msg in e2e["zenoh"]:
+        suffix = key.removeprefix(f"daa/{VEHICLE}/")
+        kind = suffix.split("/")[0] if not suffix.startswith("sim/") else "truth"
+        expected = {"tracks": "daa.track/1", "truth": "daa.track/1", "status": "daa.status/1",
+                    "sensors": {"sensors/camera": "daa.camera_detections/1",
+                                "sensors/radar": "daa.radar_fix/1"}.get(suffix)}[kind]
+        assert msg["schema"] == expected, key
+        validators[expected].validate(msg)
+        if kind == "tracks":
+            assert suffix == f"tracks/{msg['track_id']}"
+        if kind == "truth":
+            assert msg.get("truth") is True and suffix == f"sim/truth/{msg['track_id']}"
+        kinds[suffix if kind in ("status", "sensors") else kind] += 1
+    assert kinds["tracks"] > 20 and kinds["truth"] > 20
+    assert kinds["sensors/camera"] > 100 and kinds["sensors/radar"] >= 3
+    assert kinds["status"] >= DURATION_S  # at least once a (scenario) second
+
+
+def test_status_reports_running_tracks_and_no_errors(e2e):
+    last = [m for k, m in e2e["zenoh"] if k.endswith("/status")][-1]
+    assert last["running"] and last["t"] == pytest.approx(DURATION_S)
+    assert last["tracks"]["confirmed"] >= 2
+    assert last["radar"]["dwells"] >= 3 and last["radar"]["fixes"] >= 2
+    assert last["errors"].get("radar_dwell", 0) == 0
+
+
+def _truth_by_t(messages):
+    truth = defaultdict(dict)
+    for key, m in messages:
+        if "/sim/truth/" in key:
+            truth[m["t"]][m["track_id"]] = m
+    return truth
+
+
+def test_ranged_confirmed_tracks_are_near_truth_and_consistent(e2e):
+    """The fusion demands on the published tracks: radar-fused tracks within 30 m of an
+    intruder, and inside their own 99 % covariance ellipsoid at least 90 % of the time."""
+    truth = _truth_by_t(e2e["zenoh"])
+    errors, inside = [], []
+    for key, m in e2e["zenoh"]:
+        if "/tracks/" not in key or m["status"] != "confirmed" or not m["has_range"]:
+            continue
+        near = min(truth[m["t"]].values(),
+                   key=lambda v: math.dist(v["rel_ned_m"], m["rel_ned_m"]))
+        e = np.subtract(m["rel_ned_m"], near["rel_ned_m"])
+        errors.append(float(np.linalg.norm(e)))
+        inside.append(float(e @ np.linalg.solve(m["cov_rel_ned_m2"], e)) <= 11.345)
+    assert len(errors) > 20
+    assert np.median(errors) <= 10.0 and np.percentile(errors, 95) <= 30.0
+    assert np.mean(inside) >= 0.9
+
+
+def test_each_intruder_in_view_is_confirmed_once(e2e):
+    """vtol-1 and drone-1 are in the camera's view from the start: one confirmed track
+    each within 10 s, never a second id for either."""
+    truth = _truth_by_t(e2e["zenoh"])
+    ids = defaultdict(set)
+    first = {}
+    for key, m in e2e["zenoh"]:
+        if "/tracks/" not in key or m["status"] != "confirmed" or not m["has_range"]:
+            continue
+        near = min(truth[m["t"]].values(),
+                   key=lambda v: math.dist(v["rel_ned_m"], m["rel_ned_m"]))
+        ids[near["track_id"]].add(m["track_id"])
+        first.setdefault(near["track_id"], m["t"])
+    for intruder in ("vtol-1", "drone-1"):
+        assert len(ids[intruder]) == 1, ids
+        assert first[intruder] <= 10.0
+
+
+def test_mavlink_heartbeat_and_adsb_as_the_contract_says(e2e):
+    msgs = e2e["mavlink"]
+    hbs = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    assert len(hbs) >= DURATION_S
+    for m in hbs:
+        assert (m.get_srcSystem(), m.get_srcComponent()) == (1, 156)
+        assert m.type == mav.MAV_TYPE_ADSB and m.autopilot == mav.MAV_AUTOPILOT_INVALID
+    adsb = [m for m in msgs if m.get_type() == "ADSB_VEHICLE"]
+    assert len(adsb) >= 10
+    icao_of = defaultdict(set)
+    for m in adsb:
+        assert m.flags == 159  # COORDS | ALTITUDE | HEADING | VELOCITY | CALLSIGN | VERT_VEL
+        assert 0 < m.ICAO_address < 0xFFFFFF
+        assert m.callsign.startswith("DAA") and m.tslc <= 5
+        assert 0 <= m.heading < 36000
+        icao_of[m.callsign].add(m.ICAO_address)
+    assert all(len(v) == 1 for v in icao_of.values())  # stable
+    assert len({next(iter(v)) for v in icao_of.values()}) == len(icao_of)  # distinct
+
+
+def test_recorded_adsb_matches_truth_at_its_instant(e2e):
+    """In the recording each ADSB_VEHICLE follows the truth of its output instant: within
+    150 m of an intruder, altitude within 15 m AMSL, speed within 3 m/s."""
+    last_truth: dict[str, dict] = {}
+    checked = 0
+    with open(e2e["record"], encoding="utf-8") as f:
+        for line in f:
+            rec = json.loads(line)
+            if rec["kind"] != "output":
+                continue
+            key, m = rec["key"], rec["message"]
+            if "/sim/truth/" in key:
+                if any(v["t"] != m["t"] for v in last_truth.values()):
+                    last_truth = {}
+                last_truth[m["track_id"]] = m
+            elif key == "mavlink/ADSB_VEHICLE":
+                def horiz(v, m=m):
+                    dlat = math.radians(m["lat"] * 1e-7 - v["lat"])
+                    dlon = math.radians(m["lon"] * 1e-7 - v["lon"])
+                    return 6.371e6 * math.hypot(dlat, dlon * math.cos(math.radians(v["lat"])))
+                near = min(last_truth.values(), key=horiz)
+                assert horiz(near) <= 150.0
+                assert abs(m["altitude"] * 1e-3 - near["alt_m"]) <= 15.0
+                speed = math.hypot(*near["vel_ned_mps"][:2])
+                assert abs(m["hor_velocity"] * 0.01 - speed) <= 3.0
+                checked += 1
+    assert checked >= 10
+
+
+def test_replay_reproduces_the_tracks_and_detects_tampering(e2e, tmp_path):
+    ok = daa_cli("replay", str(e2e["record"]))
+    assert ok.returncode == 0, ok.stderr
+    assert "identical" in ok.stdout
+    lines = e2e["record"].read_text(encoding="utf-8").splitlines()
+    for k, line in enumerate(lines):
+        rec = json.loads(line)
+        if rec["kind"] == "input" and rec["event"]["type"] == "radar" and (
+                rec["event"]["fix"]["detected"]):
+            rec["event"]["fix"]["range"] += 25.0
+            lines[k] = json.dumps(rec)
+            break
+    else:
+        pytest.fail("no radar fix in the recording")
+    bad = tmp_path / "tampered.jsonl"
+    bad.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    res = daa_cli("replay", str(bad))
+    assert res.returncode == 1 and "DIFFERENT" in res.stdout

@@ -1,0 +1,351 @@
+"""The application's edges, piece by piece: messages, settings, command line, MAVLink
+fields and signing, live ownship, zenoh table / input / listen."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import socket
+import threading
+import time
+
+import jsonschema
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from daa import cli  # noqa: E402
+from daa.config import ZenohConfig, load_config  # noqa: E402
+from daa.mavlink_link import (ADSB_FLAGS, IcaoRegistry, MavlinkLink, adsb_fields,  # noqa: E402
+                              load_signing_key, reportable)
+from daa.messages import (camera_message, encode, load_schema, parse_camera_message,  # noqa: E402
+                          track_message)
+from daa.ownship import LiveOwnship, origin_under  # noqa: E402
+from frames import GeodeticOrigin, rotation_from_rpy  # noqa: E402
+from fusion.messages import TrackState  # noqa: E402
+from vision import CameraDetection  # noqa: E402
+
+ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
+
+
+def free_port(kind=socket.SOCK_STREAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def state(track_id="T0007", status="confirmed", pos=(800.0, -600.0, -150.0),
+          vel=(-30.0, 40.0, -2.0), own=(0.0, 0.0, -100.0), pos_sigma=5.0, vel_sigma=0.5,
+          has_range=True, t=12.0, last=11.6) -> TrackState:
+    p, v, o = (np.array(a, dtype=float) for a in (pos, vel, own))
+    cov = np.diag([pos_sigma**2] * 3 + [vel_sigma**2] * 3)
+    rel = p - o
+    return TrackState(track_id, t, status, p, v, cov, rel, v, float(np.linalg.norm(rel)),
+                      0.1, 0.0, ("camera", "radar"), has_range, last)
+
+
+# ---- messages -------------------------------------------------------------------------------
+def test_track_message_validates_and_alerts_only_when_ranged():
+    val = jsonschema.Draft202012Validator(load_schema("daa.track/1"))
+    ranged = json.loads(encode(track_message(state(), "v1", ORIGIN)))
+    val.validate(ranged)
+    lat, lon, alt = ORIGIN.to_geodetic(np.array([800.0, -600.0, -150.0]))
+    assert [ranged["lat"], ranged["lon"], ranged["alt_m"]] == pytest.approx(
+        [float(lat), float(lon), float(alt)])
+    assert "t_cpa_s" in ranged and ranged["has_range"] is True
+    bearing_only = json.loads(encode(track_message(state(has_range=False), "v1", ORIGIN)))
+    val.validate(bearing_only)
+    assert bearing_only["alert"] == "none" and "t_cpa_s" not in bearing_only
+
+
+def test_encode_is_strict_json():
+    out = json.loads(encode({"a": np.float32(1.5), "b": math.nan, "c": np.arange(2)}))
+    assert out == {"a": 1.5, "b": None, "c": [0, 1]}
+
+
+def _camera_payload(**over) -> dict:
+    det = {"az_rad": 0.1, "el_rad": -0.02, "cov_rad2": [[1e-6, 0.0], [0.0, 1e-6]],
+           "score": 0.9, "size_px": 12.0}
+    det.update(over)
+    return {"schema": "daa.camera_detections/1", "vehicle": "v1", "t": 3.25,
+            "detections": [det]}
+
+
+def test_camera_message_round_trip():
+    d = CameraDetection(3.25, 0.1, -0.02, np.eye(2) * 1e-6, 0.9, 12.0, math.nan, math.nan)
+    msg = json.loads(encode(camera_message(3.25, [d], "v1")))
+    jsonschema.validate(msg, load_schema("daa.camera_detections/1"))
+    t, dets = parse_camera_message(json.dumps(msg))
+    assert t == 3.25 and len(dets) == 1
+    assert (dets[0].az_rad, dets[0].el_rad, dets[0].score) == (0.1, -0.02, 0.9)
+    np.testing.assert_array_equal(dets[0].cov_rad2, np.eye(2) * 1e-6)
+
+
+@pytest.mark.parametrize("payload, words", [
+    (b"\xff\xfe", "not JSON"),
+    (b"[1, 2]", "JSON object"),
+    (json.dumps({**_camera_payload(), "schema": "x"}), "schema"),
+    (json.dumps({**_camera_payload(), "t": "soon"}), "'t'"),
+    (json.dumps({**_camera_payload(), "detections": {}}), "array"),
+    (json.dumps(_camera_payload(az_rad=None)), "az_rad"),
+    (json.dumps(_camera_payload(el_rad=2.0)), "el_rad"),
+    (json.dumps(_camera_payload(cov_rad2=[[1, 0]])), "2 x 2"),
+    (json.dumps(_camera_payload(cov_rad2=[[1e-6, 0], [0, -1e-6]])), "positive definite"),
+    (json.dumps(_camera_payload(score=1.5)), "score"),
+    (json.dumps(_camera_payload(score=True)), "score"),
+])
+def test_bad_camera_messages_raise_a_value_error_naming_the_problem(payload, words):
+    with pytest.raises(ValueError, match=words):
+        parse_camera_message(payload)
+
+
+# ---- settings and command line -----------------------------------------------------------------
+def test_config_file_and_flags_flags_win(tmp_path):
+    f = tmp_path / "daa.toml"
+    f.write_text('[run]\nvehicle = "uav7"\ntrack_rate_hz = 5\n'
+                 '[mavlink]\nadsb_rate_hz = 1.0\n[zenoh]\nconnect = ["tcp/10.0.0.2:7447"]\n'
+                 '[tracker]\nconfirm_m = 3\n', encoding="utf-8")
+    cfg = load_config(f, {"run": {"track_rate_hz": 4.0}})
+    assert cfg.run.vehicle == "uav7" and cfg.run.track_rate_hz == 4.0
+    assert cfg.mavlink.adsb_rate_hz == 1.0 and cfg.zenoh.connect == ("tcp/10.0.0.2:7447",)
+    assert cfg.tracker.confirm_m == 3
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[run]\nspeed = 3\n", "unknown key 'speed'"),
+    ("[radar]\nx = 1\n", r"unknown section \[radar\]"),
+    ('[run]\ntrack_rate_hz = "fast"\n', r"\[run\]\.track_rate_hz must be a number"),
+    ("[run]\ntrack_rate_hz = 0\n", "must be positive"),
+    ('[run]\nmode = "lidar"\n', "mode must be one of"),
+    ('[run]\nvehicle = "a/b"\n', "vehicle id"),
+    ("[mavlink]\nsystem_id = 300\n", "system_id"),
+    ("[run\n", "not valid TOML"),
+])
+def test_bad_config_names_file_and_key(tmp_path, text, words):
+    f = tmp_path / "bad.toml"
+    f.write_text(text, encoding="utf-8")
+    with pytest.raises(ValueError, match=words) as err:
+        load_config(f)
+    assert str(f) in str(err.value)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "--duration", "-3"], "--duration must be positive"),
+    (["run", "--mode", "sonar"], "invalid choice"),
+    (["run", "--scenario", "/nonexistent/s.toml"], "s.toml"),
+    (["run", "--config", "/nonexistent/c.toml"], "cannot read config"),
+    (["run", "--fast", "--ownship", "mavlink"], "--fast cannot be combined"),
+    (["run", "--bogus"], "unrecognized arguments"),
+    (["replay", "/nonexistent/r.jsonl"], "r.jsonl"),
+])
+def test_cli_user_mistakes_exit_2_with_one_line(capsys, argv, words):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and words in err and "Traceback" not in err
+
+
+# ---- MAVLink ---------------------------------------------------------------------------------
+def test_adsb_fields_oracle():
+    s = state()
+    f = adsb_fields(s, ORIGIN, 0xABCDEF, t_now=12.0)
+    lat, lon, alt = ORIGIN.to_geodetic(s.position_ned_m)
+    assert f["lat"] == round(float(lat) * 1e7) and f["lon"] == round(float(lon) * 1e7)
+    assert f["altitude"] == round(float(alt) * 1000)  # AMSL mm
+    assert f["heading"] == round(math.degrees(math.atan2(40.0, -30.0)) * 100)  # 126.87 deg
+    assert f["hor_velocity"] == 5000 and f["ver_velocity"] == 200  # 50 m/s; 2 m/s up
+    assert f["flags"] == ADSB_FLAGS == 159
+    assert f["callsign"] == b"DAA00007" and f["tslc"] == 0
+    mav.MAVLink_adsb_vehicle_message(**f).pack(mav.MAVLink(None))  # every field in range
+
+
+def test_reportable_needs_range_confirmation_and_accuracy():
+    m = load_config().mavlink
+    assert reportable(state(), m)
+    assert not reportable(state(has_range=False), m)
+    assert not reportable(state(status="tentative"), m)
+    assert not reportable(state(pos_sigma=40.0), m)
+    assert not reportable(state(vel_sigma=2.0), m)
+
+
+def test_icao_addresses_stable_distinct_and_never_reserved():
+    reg = IcaoRegistry("v1")
+    first = reg.address("T0001")
+    reg2 = IcaoRegistry("v1", ownship_icao=first)  # the ownship happens to hash the same
+    assert reg2.address("T0001") != first
+    addrs = [reg.address(f"T{k:04d}") for k in range(1, 2000)]
+    assert len(set(addrs)) == len(addrs)
+    assert all(0 < a < 0xFFFFFF for a in addrs)
+    assert reg.address("T0001") == first == IcaoRegistry("v1").address("T0001")
+
+
+def test_signing_key_formats(tmp_path):
+    hexkey = tmp_path / "k.hex"
+    hexkey.write_text("ab" * 32 + "\n")
+    assert load_signing_key(hexkey) == bytes([0xAB] * 32)
+    raw = tmp_path / "k.bin"
+    raw.write_bytes(bytes(range(32)))
+    assert load_signing_key(raw) == bytes(range(32))
+    pw = tmp_path / "k.txt"
+    pw.write_text("correct horse\n")
+    import hashlib
+    assert load_signing_key(pw) == hashlib.sha256(b"correct horse").digest()
+    (tmp_path / "empty").write_text("")
+    with pytest.raises(ValueError, match="empty"):
+        load_signing_key(tmp_path / "empty")
+
+
+def _cfg_mavlink(url, key=None):
+    over = {"url": url}
+    if key:
+        over["signing_key"] = str(key)
+    return load_config(None, {"mavlink": over}).mavlink
+
+
+def test_signed_link_both_directions(tmp_path):
+    """Outgoing heartbeats carry a signature a holder of the key verifies (and one with
+    another key rejects); unsigned input to the link is rejected, signed input passes."""
+    key = tmp_path / "key"
+    key.write_text("cd" * 32)
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(2.0)
+    link = MavlinkLink(_cfg_mavlink(f"udpout:127.0.0.1:{rx.getsockname()[1]}", key), "v1")
+    try:
+        link.heartbeat()
+        data, addr = rx.recvfrom(65535)
+
+        def parser(secret):
+            p = mav.MAVLink(None)
+            p.signing.secret_key = secret
+            p.signing.allow_unsigned_callback = lambda *_: False
+            return p
+
+        good = parser(bytes([0xCD] * 32)).parse_buffer(data)
+        assert good and good[0].get_type() == "HEARTBEAT" and good[0].get_signed()
+        with pytest.raises(mav.MAVError, match="signature"):
+            parser(bytes([0x11] * 32)).parse_buffer(data)
+
+        sender = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        plain = sender.heartbeat_encode(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                        0, 0, 0).pack(sender)
+        signer = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        signer.signing.secret_key = bytes([0xCD] * 32)
+        signer.signing.sign_outgoing = True
+        signer.signing.timestamp = int((time.time() - 1420070400) * 1e5)  # 10 us since 2015
+        signed = signer.attitude_encode(1000, 0.1, 0.0, 1.0, 0, 0, 0).pack(signer)
+        rx.sendto(plain, addr)
+        rx.sendto(signed, addr)
+        got = []
+        t_end = time.monotonic() + 2.0
+        while time.monotonic() < t_end and not got:
+            got = [m.get_type() for m in link.poll()]
+            time.sleep(0.02)
+        assert got == ["ATTITUDE"]  # the unsigned HEARTBEAT was dropped
+    finally:
+        link.close()
+        rx.close()
+
+
+# ---- live ownship ---------------------------------------------------------------------------
+def test_origin_under_puts_the_live_vehicle_at_the_scenario_start():
+    start = np.array([100.0, -50.0, -120.0])
+    org = origin_under(47.4, 8.55, 600.0, start)
+    np.testing.assert_allclose(org.to_ned(47.4, 8.55, 600.0), start, atol=1e-6)
+
+
+def test_live_ownship_interpolates_extrapolates_and_maps_boot_time():
+    own = LiveOwnship(ORIGIN)
+    p0 = np.array([0.0, 0.0, -100.0])
+    p1 = np.array([10.0, 20.0, -102.0])
+    for t_recv, boot, p in ((5.30, 1000, p0), (6.25, 2000, p1)):  # jittered arrival
+        lat, lon, alt = ORIGIN.to_geodetic(p)
+        own.add_position(t_recv, float(lat), float(lon), float(alt), (10.0, 20.0, -2.0), boot)
+    # boot clock: 1000 ms -> 5.30 s, so 2000 ms -> 6.30 s (not the 6.25 s arrival)
+    np.testing.assert_allclose(own.position(5.80), 0.5 * (p0 + p1), atol=1e-3)
+    np.testing.assert_allclose(own.position(7.30), p1 + np.array([10.0, 20.0, -2.0]),
+                               atol=1e-3)
+    assert own.age(7.30) == pytest.approx(1.0)
+    R = rotation_from_rpy(0.0, 0.0, math.atan2(20.0, 10.0))
+    np.testing.assert_allclose(own.attitude(6.0), R, atol=1e-12)  # level along velocity
+    own.add_attitude(6.0, 0.1, -0.05, 1.0, 1700)
+    np.testing.assert_allclose(own.attitude(6.5), rotation_from_rpy(0.1, -0.05, 1.0))
+    with pytest.raises(ValueError, match="not valid"):
+        own.add_position(8.0, math.nan, 8.5, 500.0, (0, 0, 0))
+
+
+# ---- zenoh ------------------------------------------------------------------------------------
+def _zcfg(**kw) -> ZenohConfig:
+    return ZenohConfig(mode="peer", **kw)
+
+
+def _quiet(cfg_path):
+    cfg_path.write_text('{ scouting: { multicast: { enabled: false } } }')
+    return str(cfg_path)
+
+
+def test_zenoh_table_query_camera_input_and_listen_json(tmp_path):
+    from daa.listen import listen
+    from daa.zenoh_bus import ZenohBus
+
+    port = free_port()
+    quiet = _quiet(tmp_path / "z.json5")
+    inputs: list[bytes] = []
+    bus = ZenohBus(_zcfg(listen=(f"tcp/127.0.0.1:{port}",), config=quiet), "v9",
+                   on_camera=inputs.append)
+    out = io.StringIO()
+    client = _zcfg(connect=(f"tcp/127.0.0.1:{port}",), config=quiet)
+    try:
+        table = [track_message(state(track_id=f"T{k:04d}"), "v9", ORIGIN) for k in (1, 2)]
+        bus.set_table(table + [track_message(state(track_id="T0003", status="deleted"),
+                                             "v9", ORIGIN)])
+        th = threading.Thread(target=listen, args=(client, "v9"),
+                              kwargs={"as_json": True, "duration_s": 2.5, "out": out})
+        th.start()
+        time.sleep(1.5)
+        bus.put("tracks/T0004", track_message(state(track_id="T0004"), "v9", ORIGIN))
+        bus.put("status", {"schema": "daa.status/1", "t": 1.0})
+        th.join()
+
+        from daa.zenoh_bus import open_session
+        s = open_session(client)
+        s.put("daa/v9/input/camera", json.dumps(_camera_payload()))
+        s.put("daa/v9/input/camera", b"garbage")
+        t_end = time.monotonic() + 3.0
+        while len(inputs) < 2 and time.monotonic() < t_end:
+            time.sleep(0.05)
+        s.close()
+    finally:
+        bus.close(linger_s=0.0)
+    lines = [json.loads(x) for x in out.getvalue().splitlines()]
+    ids = [m.get("track_id") for m in lines]
+    assert ids[:2] == ["T0001", "T0002"]  # the queried table, without the deleted track
+    assert "T0004" in ids and "T0003" not in ids
+    assert any(m.get("schema") == "daa.status/1" for m in lines)
+    assert len(inputs) == 2  # the bus hands every payload on; validation is the app's
+
+
+def test_application_counts_bad_external_camera_messages_and_goes_on():
+    from daa.app import Application
+
+    cfg = load_config(None, {"run": {"camera_source": "external", "fast": True,
+                                     "duration_s": 1.0, "status_view": "off",
+                                     "radar_model": "measurement"},
+                             "zenoh": {"enabled": False}, "mavlink": {"enabled": False}})
+    app = Application(cfg, view=False)
+    try:
+        app._on_camera_payload(b"{not json")
+        app._on_camera_payload(json.dumps(_camera_payload(score=7)).encode())
+        app._on_camera_payload(json.dumps(_camera_payload()).encode())
+        assert app.errors["camera_input_invalid"] == 2
+        app._drain_inbox(0.0)  # before the run has started: counted, dropped
+        assert app.errors["camera_input_early"] == 1
+        assert app.execute() == 0
+        st = app.status_message(1.0)
+        jsonschema.validate(json.loads(encode(st)), load_schema("daa.status/1"))
+        assert st["errors"]["camera_input_invalid"] == 2
+    finally:
+        app.close()
