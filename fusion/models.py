@@ -111,3 +111,19 @@ RANGE = MeasurementModel("range", hx_range, residual_plain, None, 1)
 def relative_state(x: np.ndarray, own: OwnshipState) -> tuple[np.ndarray, np.ndarray]:
     """Intruder minus ownship: NED position and velocity."""
     return x[:3] - own.position_ned_m, x[3:] - own.velocity_ned_mps
+
+
+def position_fix(own: OwnshipState, range_m: float, range_std_m: float, az_rad: float,
+                 el_rad: float, doa_cov_rad2) -> tuple[np.ndarray, np.ndarray]:
+    """NED position of a radar range + DoA fix and its first-order covariance
+    ``J diag(range var, DoA cov) J^T`` with ``J = R [u, r du/daz, r du/del]`` (body az/el as
+    :func:`frames.direction_from_az_el`)."""
+    ca, sa, ce, se = np.cos(az_rad), np.sin(az_rad), np.cos(el_rad), np.sin(el_rad)
+    u = np.array([ce * ca, ce * sa, -se])
+    du_daz = np.array([-ce * sa, ce * ca, 0.0])
+    du_del = np.array([-se * ca, -se * sa, -ce])
+    J = own.ned_from_body @ np.column_stack([u, range_m * du_daz, range_m * du_del])
+    C = np.zeros((3, 3))
+    C[0, 0] = range_std_m**2
+    C[1:, 1:] = np.asarray(doa_cov_rad2, dtype=float)
+    return own.position_ned_m + own.ned_from_body @ (range_m * u), J @ C @ J.T

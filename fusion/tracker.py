@@ -14,13 +14,15 @@ bearing-only estimate can be far off in range, so it is not published as confirm
 a range can still come. ``confirmed`` tracks without updates for ``coast_after_s`` are
 ``coasting``; tracks are ``deleted`` after ``delete_after_s`` without updates, when their
 position uncertainty grows beyond ``max_position_sigma_m``, or (tentative) after
-``tentative_timeout_s`` without a detection.
+``tentative_timeout_s`` without a detection. Radar-only tracks (radar-only operation, uncued
+raster dwells that revisit a bearing every few seconds) confirm after ``radar_confirm_hits``
+fixes and are deleted after ``radar_only_timeout_s`` without one.
 
 Radar results come back for the track whose cue produced them. A fix is fused when it is
 detected, its DoA agrees with the track's bearing and, for a ranged track, its range / rate
 innovation passes the gate. A fix whose DoA disagrees is a bright intruder elsewhere, seen
-in the beam's sidelobes: it is offered to the track whose bearing it matches. Before a track has a range, a dwell that saw nothing is negative information: it
-re-weights the range bank by the probability of missing a target at each range.
+in the beam's sidelobes: it is offered to the track whose bearing it matches. Before a
+track has a range, a dwell that saw nothing is negative information: it re-weights the range bank by the probability of missing a target at each range.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from scipy.optimize import linear_sum_assignment
 
 from fusion.imm import IMM
 from fusion.messages import TrackState, track_state
-from fusion.models import BEARING, RANGE_RATE, OwnshipState
+from fusion.models import BEARING, RANGE_RATE, OwnshipState, position_fix
 from fusion.track import Measurement, RangeBank, Track, TrackFilter, predicted_measurement
 
 
@@ -53,6 +55,9 @@ class TrackerSettings:
     confirm_m: int = 4
     confirm_n: int = 10
     radar_acquisition_tries: int = 3
+    radar_confirm_hits: int = 2  # radar-only tracks: fixes to confirm
+    radar_only_timeout_s: float = 12.0  # radar-only tracks: deleted after this without a fix
+    position_gate_chi2: float = 16.3  # radar-only association of 3-D fixes (3 dof, 99.9 %)
     coast_after_s: float = 1.5
     delete_after_s: float = 5.0
     tentative_timeout_s: float = 2.0
@@ -71,8 +76,9 @@ class TrackerSettings:
             raise ValueError("TrackerSettings needs 1 <= confirm_m <= confirm_n")
         if not self.init_ranges_m or min(self.init_ranges_m) <= 0:
             raise ValueError("TrackerSettings.init_ranges_m must be positive ranges")
-        for key in ("gate_chi2", "radar_gate_chi2", "coast_after_s", "delete_after_s",
-                    "history_s", "velocity_sigma_mps"):
+        for key in ("gate_chi2", "radar_gate_chi2", "position_gate_chi2", "coast_after_s",
+                    "delete_after_s", "radar_only_timeout_s", "history_s", "velocity_sigma_mps",
+                    "radar_confirm_hits"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"TrackerSettings.{key} must be positive")
 
@@ -269,18 +275,29 @@ class Tracker:
         return best is not None and self.process_radar(replace(res, track_id=best[1]),
                                                        cued=False)
 
-    def _process_uncued(self, res: RadarResult, gate_m: float = 60.0) -> bool:
-        """Radar-only operation: a detected fix with a DoA is a 3-D position; it feeds the
-        ranged track within ``gate_m`` of it or starts a new one."""
+    def _process_uncued(self, res: RadarResult) -> bool:
+        """Radar-only operation: a detected fix with a DoA is a 3-D position (with its
+        covariance, :func:`fusion.models.position_fix`); it feeds the nearest ranged track
+        whose predicted position is within the chi-square gate (3 dof) or starts a new
+        one."""
         if not (res.fix.detected and res.doa is not None):
             return False
-        own = res.own
-        pos = own.position_ned_m + own.ned_from_body @ (res.fix.range * np.asarray(res.doa.u))
+        st = self.settings
+        floor = st.doa_floor_rad**2 * np.eye(2)
+        pos, cov = position_fix(res.own, res.fix.range, max(res.fix.range_std, st.range_floor_m),
+                                res.doa.az, res.doa.el, np.asarray(res.doa.cov) + floor)
+        best = None
         for tr in self.live():
-            if tr.filter.has_range and np.linalg.norm(
-                    tr.filter.predicted(max(res.t_s, tr.filter.t))[0][:3] - pos) < gate_m:
-                return self.process_radar(replace(res, track_id=tr.track_id))
-        self.start_from_fix(res.t_s, pos, own)
+            if not tr.filter.has_range:
+                continue
+            x, p = tr.filter.predicted(max(res.t_s, tr.filter.t))
+            d = x[:3] - pos
+            d2 = float(d @ np.linalg.solve(p[:3, :3] + cov, d))
+            if d2 <= st.position_gate_chi2 and (best is None or d2 < best[0]):
+                best = (d2, tr.track_id)
+        if best is not None:
+            return self.process_radar(replace(res, track_id=best[1]), cued=False)
+        self.start_from_fix(res.t_s, pos, cov)
         return True
 
     # ---- management ----------------------------------------------------------------------
@@ -295,6 +312,14 @@ class Tracker:
             idle = t - tr.last_update_t
             if pos_sigma > st.max_position_sigma_m and tr.filter.has_range:
                 tr.status = "deleted"
+                continue
+            if "camera" not in tr.sources:  # radar-only (start_from_fix): revisits are slow
+                if idle > st.radar_only_timeout_s:
+                    tr.status = "deleted"
+                elif tr.radar_detections >= st.radar_confirm_hits:
+                    if tr.confirmed_t is None:
+                        tr.confirmed_t = t
+                    tr.status = "coasting" if idle > st.coast_after_s else "confirmed"
                 continue
             if tr.status == "tentative":
                 if idle > st.tentative_timeout_s:
@@ -349,17 +374,19 @@ class Tracker:
     def live(self) -> list[Track]:
         return [tr for tr in self.tracks.values() if tr.status != "deleted"]
 
-    def start_from_fix(self, t: float, position_ned_m: np.ndarray, own: OwnshipState,
-                       sigma_m: float = 30.0) -> Track:
-        """A track from a radar-only position fix (range and DoA), for radar-only operation."""
+    def start_from_fix(self, t: float, position_ned_m: np.ndarray, cov_m2: np.ndarray) -> Track:
+        """A track from a radar-only position fix (range and DoA) and its covariance."""
         st = self.settings
         x = np.zeros(6)
         x[:3] = position_ned_m
-        p = np.diag([sigma_m**2] * 3 + [st.velocity_sigma_mps**2] * 3)
+        p = np.zeros((6, 6))
+        p[:3, :3] = cov_m2
+        p[3:, 3:] = st.velocity_sigma_mps**2 * np.eye(3)
         tid = f"T{next(self._ids):04d}"
         tr = Track(tid, TrackFilter(IMM(x, p, **st.imm_kwargs), t, st.history_s), created_t=t)
         tr.last_update_t = t
         tr.sources.add("radar")
+        tr.radar_detections = 1
         tr.hits = type(tr.hits)([True], maxlen=st.confirm_n)
         self.tracks[tid] = tr
         return tr

@@ -145,3 +145,48 @@ def test_settings_are_validated():
     with pytest.raises(ValueError, match="init_ranges_m"):
         TrackerSettings(init_ranges_m=())
     assert math.isfinite(TrackerSettings().gate_chi2)
+
+
+def test_position_fix_covariance_matches_monte_carlo():
+    """First-order covariance of a range + DoA position against Monte Carlo (small angles:
+    the linearisation is the oracle's regime), and the mean against the closed form."""
+    from frames import direction_from_az_el, rotation_from_rpy
+    from fusion.models import position_fix
+
+    own = OwnshipState(0.0, np.array([10.0, -5.0, -100.0]), np.zeros(3),
+                       rotation_from_rpy(0.05, -0.1, 0.7))
+    r, sr, az, el = 1500.0, 2.0, 0.3, -0.1
+    cov = np.array([[4e-5, 1e-5], [1e-5, 9e-5]])
+    p, c = position_fix(own, r, sr, az, el, cov)
+    np.testing.assert_allclose(p, own.position_ned_m + own.ned_from_body @ (
+        r * direction_from_az_el(az, el)))
+    rng = np.random.default_rng(3)
+    n = 200_000
+    ae = rng.multivariate_normal([az, el], cov, n)
+    rr = r + sr * rng.standard_normal(n)
+    pts = own.position_ned_m + (own.ned_from_body @ (rr[:, None] * direction_from_az_el(
+        ae[:, 0], ae[:, 1])).T).T
+    mc = np.cov(pts.T)
+    np.testing.assert_allclose(mc, c, rtol=0.03, atol=0.02 * np.max(np.abs(c)))
+
+
+def test_radar_only_tracks_confirm_on_revisits_and_keep_one_id():
+    """Uncued raster fixes every 5 s (range + DoA): one track, confirmed at the second
+    fix, kept across the revisits, within a few metres of truth."""
+    tr = Tracker()
+    x0 = np.array([1200.0, 100.0, -50.0, -30.0, 5.0, 0.0])
+    rng = np.random.default_rng(4)
+    ids = set()
+    for k in range(6):
+        t = 5.0 * k
+        x = states(x0, t)
+        d = doa_of(x)
+        d.az += 1e-2 * rng.standard_normal()
+        d.el += 1e-2 * rng.standard_normal()
+        assert tr.process_radar(RadarResult(None, t, OWN, fix(x), d))
+        tr.maintain(t)
+        (track,) = tr.live()
+        ids.add(track.track_id)
+        assert track.status == ("tentative" if k == 0 else "confirmed")
+    assert len(ids) == 1
+    assert np.linalg.norm(track.filter.x[:3] - states(x0, 25.0)[:3]) < 15.0
