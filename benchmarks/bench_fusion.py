@@ -60,9 +60,9 @@ def score(outputs: dict, truth: dict, ownship: dict) -> dict:
             inside.append(nees(e, est[k][1]) <= THR99)
         g.append(gospa(np.array(list(xt.values())), np.array([p for p, _ in est]).reshape(-1, 3),
                        c=100.0).distance)
-    q = (lambda f: float(f(err)) if err else math.nan)
-    return {"coverage": covered / max(seen, 1), "median_m": q(np.median),
-            "p95_m": q(lambda e: np.percentile(e, 95)),
+    return {"coverage": covered / max(seen, 1),
+            "median_m": float(np.median(err)) if err else math.nan,
+            "p95_m": float(np.percentile(err, 95)) if err else math.nan,
             "inside99": float(np.mean(inside)) if inside else math.nan,
             "false_instants": false, "gospa_m": float(np.mean(g)) if g else math.nan}
 
@@ -102,8 +102,10 @@ def stonesoup_on_fixes(inputs: list, q_mps2: float = 3.0) -> dict | None:
         from stonesoup.initiator.simple import SimpleMeasurementInitiator
         from stonesoup.measures import Mahalanobis
         from stonesoup.models.measurement.linear import LinearGaussian
-        from stonesoup.models.transition.linear import (CombinedLinearGaussianTransitionModel,
-                                                        ConstantVelocity)
+        from stonesoup.models.transition.linear import (
+            CombinedLinearGaussianTransitionModel,
+            ConstantVelocity,
+        )
         from stonesoup.predictor.kalman import KalmanPredictor
         from stonesoup.types.detection import Detection
         from stonesoup.types.state import GaussianState
@@ -112,7 +114,10 @@ def stonesoup_on_fixes(inputs: list, q_mps2: float = 3.0) -> dict | None:
     except ImportError:
         return None
     epoch = datetime.datetime(2026, 1, 1)
-    stamp = (lambda t: epoch + datetime.timedelta(seconds=float(t)))
+
+    def stamp(t):
+        return epoch + datetime.timedelta(seconds=float(t))
+
     transition = CombinedLinearGaussianTransitionModel([ConstantVelocity(q_mps2)] * 3)
     predictor = KalmanPredictor(transition)
     updater = KalmanUpdater(measurement_model=None)
@@ -208,7 +213,8 @@ def main(argv=None) -> None:
         fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
         names = [r["tracker"] for r in rows]
         for ax, key, label in zip(axes, ("coverage", "median_m", "gospa_m"),
-                                  ("coverage", "median position error (m)", "mean GOSPA (m)")):
+                                  ("coverage", "median position error (m)", "mean GOSPA (m)"),
+                                  strict=True):
             ax.bar(range(len(rows)), [r[key] for r in rows], color="C0")
             ax.set_xticks(range(len(rows)), names, rotation=30, ha="right", fontsize=8)
             ax.set_title(label, fontsize=9)

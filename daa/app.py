@@ -37,8 +37,14 @@ from daa import __version__
 from daa.clock import Every, FastClock, WallClock
 from daa.config import AppConfig
 from daa.console import redraw, status_line, track_table
-from daa.messages import (STATUS_SCHEMA, camera_message, parse_camera_message, radar_message,
-                          track_message, truth_message)
+from daa.messages import (
+    STATUS_SCHEMA,
+    camera_message,
+    parse_camera_message,
+    radar_message,
+    track_message,
+    truth_message,
+)
 from daa.record import Recorder, settings_dict
 from sim.runner import RadarProcess, RunSettings, ScenarioRun
 from sim.scenario import Scenario, builtin_scenario, load_scenario, scenario_table
@@ -120,6 +126,7 @@ class Application:
         self._adsb_every = Every(cfg.mavlink.adsb_rate_hz)
         self._log_every = Every(0.1)
         self._ownship_stale = False
+        self._next_stream_request = 0.0
         self.t_wall0 = time.time()
         self.run_settings = RunSettings(
             mode=rc.mode, output_rate_hz=max(rc.track_rate_hz, cfg.mavlink.adsb_rate_hz),
@@ -389,8 +396,12 @@ class Application:
             return
         for msg in self.link.poll():
             name = msg.get_type()
-            if self.cfg.run.ownship_source != "mavlink" or name not in (
-                    "GLOBAL_POSITION_INT", "ATTITUDE"):
+            if self.cfg.run.ownship_source != "mavlink":
+                continue
+            if name == "HEARTBEAT":
+                self._request_streams(msg)
+                continue
+            if name not in ("GLOBAL_POSITION_INT", "ATTITUDE"):
                 continue
             try:
                 if name == "GLOBAL_POSITION_INT":
@@ -400,6 +411,21 @@ class Application:
                                                    msg.yaw, msg.time_boot_ms)
             except ValueError as exc:
                 self._warn("ownship_invalid", f"ignored autopilot message: {exc}")
+
+    def _request_streams(self, hb) -> None:
+        """An autopilot's heartbeat while its position is missing or stale: ask for the
+        ownship streams (at most every 5 s)."""
+        if hb.autopilot == 8 or hb.get_srcSystem() == self.cfg.mavlink.system_id and (
+                hb.get_srcComponent() == self.cfg.mavlink.component_id):
+            return  # MAV_AUTOPILOT_INVALID (a GCS, another payload) or our own echo
+        now = time.monotonic()
+        fresh = self.live_ownship is not None and self.live_ownship.age(
+            self.clock.now()) < OWNSHIP_STALE_S
+        if fresh or now < self._next_stream_request:
+            return
+        self._next_stream_request = now + 5.0
+        self.link.request_ownship_streams(hb.get_srcSystem(), hb.get_srcComponent())
+        log.info("asked system %d for GLOBAL_POSITION_INT and ATTITUDE", hb.get_srcSystem())
 
     def _on_position(self, msg) -> None:
         from daa.ownship import LiveOwnship, origin_under

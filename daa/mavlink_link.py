@@ -21,8 +21,10 @@ The ICAO address of a track is a hash of vehicle and track id into 24 bits, neve
 0xFFFFFF or the ownship's, unique among the tracks of the run, stable for the track's life.
 
 In: ``GLOBAL_POSITION_INT`` and ``ATTITUDE`` from the autopilot feed
-:class:`daa.ownship.LiveOwnship`. Signing (``--mavlink-signing-key FILE``): outgoing
-messages are signed and unsigned incoming ones rejected. The key file holds 64 hex
+:class:`daa.ownship.LiveOwnship`; until they flow, each autopilot ``HEARTBEAT`` (at most
+every 5 s) is answered with a ``MAV_CMD_SET_MESSAGE_INTERVAL`` request for both at 10 Hz.
+Signing (``--mavlink-signing-key FILE``): outgoing messages are signed and unsigned
+incoming ones rejected. The key file holds 64 hex
 digits, 32 raw (non-text) bytes, or a passphrase that is hashed with SHA-256 like
 MAVProxy's ``signing setup``.
 """
@@ -185,6 +187,16 @@ class MavlinkLink:
         ms = int((time.monotonic() - self._t0) * 1000)
         return self._send(self.conn.mav.obstacle_distance_3d_encode(
             **obstacle_fields(s, ned_from_body, self.cfg.obstacle_range_m, ms)))
+
+    def request_ownship_streams(self, target_system: int, target_component: int,
+                                rate_hz: float = 10.0) -> None:
+        """Ask the autopilot for ``GLOBAL_POSITION_INT`` and ``ATTITUDE`` at ``rate_hz``
+        (``MAV_CMD_SET_MESSAGE_INTERVAL``, understood by ArduPilot and PX4): a link such
+        as ArduPilot's SERIAL1 streams nothing until asked."""
+        for msg_id in (mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE):
+            self._send(self.conn.mav.command_long_encode(
+                target_system, target_component, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                msg_id, 1e6 / rate_hz, 0, 0, 0, 0, 0))
 
     def poll(self, max_messages: int = 200) -> list:
         """Messages received since the last call (non-blocking); a garbled one is counted

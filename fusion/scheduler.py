@@ -26,9 +26,9 @@ import numpy as np
 
 from frames import az_el_from_direction
 from fusion import ut
-from fusion.ut import repair
 from fusion.models import OwnshipState
 from fusion.track import Track
+from fusion.ut import repair
 from radar import Cue, RadarProfile
 from radar.range_estimation import Geometry
 
@@ -42,7 +42,7 @@ class SchedulerSettings:
     revisit_s: float = 2.0
     acquisition_hits: int = 3
     acquisition_tries: int = 3
-    retry_s: float = 3.0
+    retry_s: float = 2.0
     max_nulls: int = 3
 
 

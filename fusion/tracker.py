@@ -8,10 +8,11 @@ Unassigned detections that are not inside any track's gate and pair up with anot
 within ``pair_window_s`` start tentative tracks (range-parameterised, :mod:`fusion.track`).
 
 Status (CONTRACT.md 5): ``tentative`` until ``confirm_m`` of the last ``confirm_n`` frames in
-which the track was inside the image held a detection, *and* the radar has ranged it (or
-failed to after ``radar_acquisition_tries`` dwells, for intruders beyond radar range): a
-bearing-only estimate can be far off in range, so it is not published as confirmed while
-a range can still come. ``confirmed`` tracks without updates for ``coast_after_s`` are
+which the track was inside the image held a detection, *and* the radar has ranged it: a
+confirmed track asserts a position, and a bearing-only estimate can be a kilometre off in
+range (an intruder beyond radar range stays ``tentative``, published with its bearing and
+``has_range`` false, until the radar reaches it). Without a radar (camera-only operation)
+the camera hits alone confirm. ``confirmed`` tracks without updates for ``coast_after_s`` are
 ``coasting``; tracks are ``deleted`` after ``delete_after_s`` without updates, when their
 position uncertainty grows beyond ``max_position_sigma_m``, or (tentative) after
 ``tentative_timeout_s`` without a detection. Radar-only tracks (radar-only operation, uncued
@@ -22,7 +23,8 @@ Radar results come back for the track whose cue produced them. A fix is fused wh
 detected, its DoA agrees with the track's bearing and, for a ranged track, its range / rate
 innovation passes the gate. A fix whose DoA disagrees is a bright intruder elsewhere, seen
 in the beam's sidelobes: it is offered to the track whose bearing it matches. Before a
-track has a range, a dwell that saw nothing is negative information: it re-weights the range bank by the probability of missing a target at each range.
+track has a range, a dwell that saw nothing is negative information: it re-weights the
+range bank by the probability of missing a target at each range.
 """
 
 from __future__ import annotations
@@ -54,7 +56,6 @@ class TrackerSettings:
     radar_gate_chi2: float = 18.4  # 2 dof, 99.99 %: a fix gates the track that cued it
     confirm_m: int = 4
     confirm_n: int = 10
-    radar_acquisition_tries: int = 3
     radar_confirm_hits: int = 2  # radar-only tracks: fixes to confirm
     radar_only_timeout_s: float = 12.0  # radar-only tracks: deleted after this without a fix
     position_gate_chi2: float = 16.3  # radar-only association of 3-D fixes (3 dof, 99.9 %)
@@ -326,8 +327,7 @@ class Tracker:
                     tr.status = "deleted"
                     continue
                 camera_ok = sum(tr.hits) >= st.confirm_m
-                ranged = tr.filter.has_range or not self.radar_available or (
-                    tr.radar_tries >= st.radar_acquisition_tries)
+                ranged = tr.filter.has_range or not self.radar_available
                 if camera_ok and ranged:
                     tr.status = "confirmed"
                     tr.confirmed_t = t

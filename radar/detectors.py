@@ -112,7 +112,8 @@ def entropy_noise_mean(n: int) -> float:
 
 def estimate(method: str, x: np.ndarray, profile: RadarProfile, vc: ValidCue, t_ref: float,
              noise: float, pfa: float) -> RangeFix:
-    """Range fix by one of the paper's detectors (``fft``, ``dpt``, ``noncoherent``, ``entropy``)."""
+    """Range fix by one of the paper's detectors (``fft``, ``dpt``, ``noncoherent``,
+    ``entropy``)."""
     spec = range_time(x)
     n_c, n_r = spec.shape
     rates, accels = hypotheses(profile, vc.rate_window, vc.accel_max)

@@ -2,9 +2,9 @@
 
 Per-channel amplitudes ``y_k`` at a target's cell are the matched filter of each channel
 alone (:func:`channel_amplitudes`, the model of :mod:`radar.ml` at the fix's range, rate and
-acceleration). With the steering vector of CONTRACT.md 2 taken at the chirp centre (the matched filter's
-time origin, so at the RF frequency ``f_c = f0 + beta / 2`` of the sampled sweep; using
-``f0`` would scale every direction cosine by ``f0 / f_c``, 0.7 % at 77 GHz),
+acceleration). With the steering vector of CONTRACT.md 2 taken at the chirp centre (the
+matched filter's time origin, so at the RF frequency ``f_c = f0 + beta / 2`` of the sampled
+sweep; using ``f0`` would scale every direction cosine by ``f0 / f_c``, 0.7 % at 77 GHz),
 ``a_k(u) = exp(-j k0 u.p_k)`` with ``k0 = 2 pi f_c / c``, the phase difference of a pair is
 
     psi_ij = arg(y_j conj(y_i)) = -k0 (p_j - p_i) . u      (mod 2 pi).

@@ -84,7 +84,8 @@ class KeystonePlan:
 
         def keystone_rows(rows: range) -> None:
             for i in rows:
-                self.e[i] = d[i].take(np.rint(j * scale[i]).astype(np.intp) % qn)
+                self.e[i] = d[i].take(  # noqa: F821 (runs before the del below)
+                    np.rint(j * scale[i]).astype(np.intp) % qn)
 
         step = -(-m // 8)
         parallel_map(keystone_rows, [range(i, min(m, i + step)) for i in range(0, m, step)],

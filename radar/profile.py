@@ -95,7 +95,8 @@ class RadarProfile:
                 raise ValueError(f"RadarProfile.{key} must be a finite number (dB), got {value!r}")
             object.__setattr__(self, key, float(value))
         if self.noise_figure_db < 0:
-            raise ValueError(f"RadarProfile.noise_figure_db must be >= 0 dB, got {self.noise_figure_db}")
+            raise ValueError("RadarProfile.noise_figure_db must be >= 0 dB, got "
+                             f"{self.noise_figure_db}")
         for key in ("samples_per_chirp", "chirps_per_dwell"):
             value = getattr(self, key)
             if isinstance(value, bool) or int(value) != value or value < 1:

@@ -43,8 +43,8 @@ import scipy.fft
 from radar import detectors, groups, keystone
 from radar.beamform import beam_weights, beamform
 from radar.ml import ChirpModel, ChirpSpectra, MatchedFilter
-from radar.parallel import parallel_map
 from radar.motion import MotionBasis, pca_components, polynomial_order
+from radar.parallel import parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, Cue, RangeFix, ValidCue
 

@@ -56,7 +56,8 @@ def run_tasks(fn: Callable, tasks: Sequence, *, workers: int | None = None,
     progress = Progress(len(tasks), label)
     if scheduler:
         try:
-            from dask.distributed import Client, as_completed as dask_completed
+            from dask.distributed import Client
+            from dask.distributed import as_completed as dask_completed
         except ImportError:
             raise ValueError("--scheduler needs dask.distributed: pip install '.[dask]'") from None
         with Client(scheduler) as client:

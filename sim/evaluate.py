@@ -45,7 +45,8 @@ class Evaluation:
                         for k, v in self.confirm_latency_s.items())
         ids = ", ".join(f"{k} {v}" for k, v in self.ids_per_intruder.items())
         return (f"confirmation: {lat}\nids per intruder: {ids}\n"
-                f"radar-fused position error (200-2000 m): median {self.radar_error_median_m:.2f} m,"
+                "radar-fused position error (200-2000 m): "
+                f"median {self.radar_error_median_m:.2f} m,"
                 f" p95 {self.radar_error_p95_m:.2f} m over {self.n_radar_fused} messages\n"
                 f"inside own 99 % ellipsoid: {100 * self.inside_99:.1f} % of "
                 f"{self.n_confirmed_messages} confirmed messages\n"

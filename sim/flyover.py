@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from frames import az_el_from_direction, rotation_from_rpy, wrap_angle
+from frames import az_el_from_direction, wrap_angle
 from radar import xband_maas
 from radar.doa import calibrate, estimate_doa, hanning_smooth
 from radar.pixels import SpurMap, detect_targets
-from radar.rd_image import range_doppler_image
 from radar.range_estimation import Geometry
+from radar.rd_image import range_doppler_image
 from sim import link_budget
 from sim.campaign import run_tasks
 from sim.cube import CubeSynthesizer, GroundClutter, Spur, Target
@@ -141,7 +141,7 @@ def _track_and_locate(frames, prof):
             else:
                 span = prof.rate_span
 
-                def cost(f, span=span):
+                def cost(f, span=span, last=last):
                     folded = (f[0].range_rate - last[1] + span / 2) % span - span / 2
                     return abs(f[0].range - last[0]) / 30.0 + abs(folded) / 3.0
 

@@ -32,7 +32,8 @@ def centre_wavelength(profile: RadarProfile) -> float:
 
 def noise_power_w(profile: RadarProfile) -> float:
     """Thermal noise per complex sample, ``k T F fs`` (W)."""
-    return BOLTZMANN * profile.temperature_k * 10 ** (profile.noise_figure_db / 10) * profile.sample_rate
+    nf = 10 ** (profile.noise_figure_db / 10)
+    return BOLTZMANN * profile.temperature_k * nf * profile.sample_rate
 
 
 def received_power_w(profile: RadarProfile, range_m, rcs_m2):

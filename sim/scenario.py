@@ -149,7 +149,8 @@ class Kinematics:
     def position(self, t) -> np.ndarray:
         """NED position(s) at time(s) ``t``; shape ``(..., 3)``."""
         t = np.asarray(t, dtype=float)[..., None]
-        return self.position_ned_m + self.velocity_ned_mps * t + 0.5 * self.acceleration_ned_mps2 * t**2
+        return (self.position_ned_m + self.velocity_ned_mps * t
+                + 0.5 * self.acceleration_ned_mps2 * t**2)
 
     def velocity(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)[..., None]

@@ -246,3 +246,80 @@ def test_replay_reproduces_the_tracks_and_detects_tampering(e2e, tmp_path):
     bad.write_text("\n".join(lines) + "\n", encoding="utf-8")
     res = daa_cli("replay", str(bad))
     assert res.returncode == 1 and "DIFFERENT" in res.stdout
+
+
+def test_sitl_workflow_ownship_from_the_autopilot(tmp_path):
+    """A fake autopilot on UDP: the application asks it for GLOBAL_POSITION_INT and
+    ATTITUDE, starts the run when the first position arrives, and places the scenario's
+    intruders around the live vehicle (truth relative to ownship as scripted)."""
+    from frames import GeodeticOrigin
+    from sim.scenario import builtin_scenario
+
+    ap_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    ap_sock.bind(("127.0.0.1", 0))
+    ap_sock.settimeout(0.05)
+    port = ap_sock.getsockname()[1]
+    home = GeodeticOrigin(-35.363261, 149.165230, 584.0)  # ArduPilot SITL's CMAC field
+    requested: set[int] = set()
+    stop = threading.Event()
+
+    def autopilot() -> None:
+        m = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        parser = mav.MAVLink(None)
+        peer, t0, next_hb = None, time.monotonic(), 0.0
+        while not stop.is_set():
+            try:
+                data, peer = ap_sock.recvfrom(65535)
+                for msg in parser.parse_buffer(data) or []:
+                    if msg.get_type() == "COMMAND_LONG" and (
+                            msg.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL):
+                        requested.add(int(msg.param1))
+            except TimeoutError:
+                pass
+            if peer is None:
+                continue
+            t = time.monotonic() - t0
+            out = []
+            if t >= next_hb:
+                out.append(m.heartbeat_encode(mav.MAV_TYPE_QUADROTOR,
+                                              mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4))
+                next_hb = t + 1.0
+            if {33, 30} <= requested:  # streams only once asked, like ArduPilot's SERIAL1
+                lat, lon, alt = home.to_geodetic(np.array([20.0 * t, 0.0, -120.0]))
+                out.append(m.global_position_int_encode(
+                    int(t * 1000), int(float(lat) * 1e7), int(float(lon) * 1e7),
+                    int(float(alt) * 1000), 120000, 2000, 0, 0, 0))
+                out.append(m.attitude_encode(int(t * 1000), 0.0, 0.0, 0.0, 0, 0, 0))
+            for msg in out:
+                ap_sock.sendto(msg.pack(m), peer)
+            time.sleep(0.05)
+
+    th = threading.Thread(target=autopilot, daemon=True)
+    th.start()
+    record = tmp_path / "sitl.jsonl"
+    try:
+        proc = daa_cli("run", "--ownship", "mavlink", "--mavlink", f"udpout:127.0.0.1:{port}",
+                       "--mode", "camera", "--duration", "4", "--no-zenoh", "--status", "off",
+                       "--record", str(record), timeout=60)
+    finally:
+        stop.set()
+        th.join()
+        ap_sock.close()
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert {33, 30} <= requested
+    sc = builtin_scenario("demo")
+    start = {i.id: i.position(0.0) - sc.ownship.position(0.0) for i in sc.intruders}
+    first = {}
+    statuses = []
+    for line in record.read_text(encoding="utf-8").splitlines():
+        rec = json.loads(line)
+        if rec["kind"] == "output" and "/sim/truth/" in rec["key"]:
+            first.setdefault(rec["message"]["track_id"], rec["message"])
+        elif rec["kind"] == "output" and rec["key"].endswith("/status"):
+            statuses.append(rec["message"])
+    for xid, rel in start.items():  # the live vehicle (north at 20 m/s) sits at the start
+        assert first[xid]["t"] < 0.6
+        np.testing.assert_allclose(first[xid]["rel_ned_m"], rel, atol=25.0)
+    assert statuses[-1]["ownship"]["source"] == "mavlink"
+    assert statuses[-1]["ownship"]["age_s"] < 1.0
+    assert statuses[-1]["camera"]["frames"] > 30

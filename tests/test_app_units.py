@@ -20,10 +20,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from daa import cli  # noqa: E402
 from daa.config import ZenohConfig, load_config  # noqa: E402
-from daa.mavlink_link import (ADSB_FLAGS, IcaoRegistry, MavlinkLink, adsb_fields,  # noqa: E402
-                              load_signing_key, reportable)
-from daa.messages import (camera_message, encode, load_schema, parse_camera_message,  # noqa: E402
-                          track_message)
+from daa.mavlink_link import (  # noqa: E402
+    ADSB_FLAGS,
+    IcaoRegistry,
+    MavlinkLink,
+    adsb_fields,
+    load_signing_key,
+    reportable,
+)
+from daa.messages import camera_message, encode, load_schema, parse_camera_message, track_message  # noqa: E402
 from daa.ownship import LiveOwnship, origin_under  # noqa: E402
 from frames import GeodeticOrigin, rotation_from_rpy  # noqa: E402
 from fusion.messages import TrackState  # noqa: E402

@@ -47,9 +47,11 @@ def test_several_targets_any_trajectory_and_gains():
     targets = [Target(rho, turning, 1.0), Target.kinematic(80.0, 3.0, direction=[1, 0, 0],
                                                            amplitude=0.5j)]
     fast = CubeSynthesizer(SMALL).synthesize(targets, gains=gains, noise=False)
-    ref = sum(naive_target_cube(SMALL, t.range_m,
-                                t.direction if callable(t.direction) else (lambda _, d=t.direction: d),
-                                amplitude=t.amplitude, gains=gains) for t in targets)
+    def direction(t):
+        return t.direction if callable(t.direction) else (lambda _, d=t.direction: d)
+
+    ref = sum(naive_target_cube(SMALL, t.range_m, direction(t), amplitude=t.amplitude,
+                                gains=gains) for t in targets)
     assert np.max(np.abs(fast - ref)) < 2e-6
 
 

@@ -109,7 +109,6 @@ def test_demand_doa_accuracy_after_calibration():
 
 def test_doa_covariance_is_honest():
     # Monte Carlo of az/el errors against the reported covariance (NEES ~ 2)
-    rng = np.random.default_rng(5)
     g = Geometry.of(XB)
     syn = CubeSynthesizer(XB)
     u = unit([1.0, 0.25, -0.15])

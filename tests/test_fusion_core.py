@@ -111,7 +111,7 @@ def test_fused_filter_is_consistent(qs, lo, hi):
     # conservative, never optimistic
     rng = np.random.default_rng(2)
     values = []
-    for run in range(40):
+    for _ in range(40):
         x_true = np.array([800.0, 300.0, -100.0, -20.0, 5.0, 0.0])
         p0 = np.diag([400.0] * 3 + [25.0] * 3)
         imm = IMM(x_true + rng.multivariate_normal(np.zeros(6), p0), p0, qs=qs)

@@ -61,10 +61,12 @@ def test_ownship_attitude_heading(tmp_path):
     sc = load_scenario(write(tmp_path, GOOD))
     R = sc.ownship.attitude(0.0)
     np.testing.assert_allclose(R @ [1, 0, 0], [1, 0, 0], atol=1e-12)  # flying north
-    east = GOOD.replace("velocity_ned_mps = [25.0, 0.0, 0.0]", "velocity_ned_mps = [0.0, 25.0, 0.0]")
+    east = GOOD.replace("velocity_ned_mps = [25.0, 0.0, 0.0]",
+                        "velocity_ned_mps = [0.0, 25.0, 0.0]")
     R = load_scenario(write(tmp_path, east)).ownship.attitude(0.0)
     np.testing.assert_allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-12)
-    hover = GOOD.replace("velocity_ned_mps = [25.0, 0.0, 0.0]", "velocity_ned_mps = [0.0, 0.0, -1.0]")
+    hover = GOOD.replace("velocity_ned_mps = [25.0, 0.0, 0.0]",
+                         "velocity_ned_mps = [0.0, 0.0, -1.0]")
     assert float(load_scenario(write(tmp_path, hover)).ownship.heading(0.0)) == 0.0
     fixed = GOOD.replace("velocity_ned_mps = [25.0, 0.0, 0.0]",
                          "velocity_ned_mps = [25.0, 0.0, 0.0]\nheading_deg = 90.0")

@@ -87,7 +87,9 @@ def test_gnn_keeps_identities_through_a_close_pass():
         tr.process_camera(t, dets, OWN)
         if k == 15:  # range both once the tracks exist
             for track in tr.live():
-                x = a if abs(hx_bearing(track.filter.x, OWN)[0] - hx_bearing(states(a, t), OWN)[0]) < 0.02 else b
+                near_a = abs(hx_bearing(track.filter.x, OWN)[0]
+                             - hx_bearing(states(a, t), OWN)[0]) < 0.02
+                x = a if near_a else b
                 tr.process_radar(RadarResult(track.track_id, t, OWN, fix(states(x, t)),
                                              doa_of(states(x, t))))
         for track in tr.live():
