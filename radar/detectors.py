@@ -8,8 +8,9 @@ this is the paper's method and its limit (our keystone keeps the phase,
 :mod:`radar.keystone`). Per range bin the aligned slow-time sequence ``z[c]`` goes to one of
 
 * ``fft`` (VII-B): ``max_k |FFT(z)|^2``, the ML detector for ``M_p = 1``;
-* ``dpt`` (VII-D, Peleg & Friedlander): the order-2 discrete polynomial-phase transform,
-  ``max_f |FFT(z[n] z*[n - tau])|``, whose peak is the chirp rate; order 1 is the FFT;
+* ``dpt`` (VII-D, Peleg & Friedlander): the discrete polynomial-phase transform of the
+  cue's motion order, order 2 ``max_f |FFT(z[n] z*[n - tau])|`` (its peak is the chirp
+  rate) when an acceleration is allowed, order 1 (the zero-padded FFT) otherwise;
 * ``noncoherent`` (VII-E): ``sum_c |z[c]|^2``;
 * ``entropy`` (VII-F): Shannon entropy of the normalised power spectrum of ``z`` (lower
   means a signal); we report its deficit below the noise-only mean.
@@ -94,13 +95,18 @@ def stat_entropy(z: np.ndarray) -> np.ndarray:
     return -np.sum(special.xlogy(p, p), axis=0)
 
 
-def stat_dpt(z: np.ndarray, pad: int = 2) -> np.ndarray:
-    """Order-2 DPT, ``max_f |FFT(z[n] conj(z[n - tau]))|^2`` with ``tau = N / 2``, over the
-    median power of all its cells (so that on noise each cell is ~ unit exponential)."""
+def stat_dpt(z: np.ndarray, order: int = 2, pad: int = 2) -> np.ndarray:
+    """Order-``M`` DPT (Peleg & Friedlander): ``DP_1 = z``, ``DP_m[n] = DP_{m-1}[n]
+    conj(DP_{m-1}[n - tau])`` with ``tau = N / M``, then ``max_f |FFT(DP_M)|^2`` on a
+    ``pad``-times zero-padded grid, over the median power of all its cells (so that on
+    noise each cell is ~ unit exponential). Order 1 is the zero-padded slow-time FFT, the
+    001 Fig. 2 statement that FFT and DPT are equivalent for ``M_p = 1``."""
     n = z.shape[0]
-    tau = n // 2
-    prod = z[tau:] * np.conj(z[:-tau])
-    p = np.abs(scipy.fft.fft(prod, n=pad * n, axis=0, workers=1)) ** 2
+    tau = n // order
+    y = z
+    for _ in range(order - 1):
+        y = y[tau:] * np.conj(y[:-tau])
+    p = np.abs(scipy.fft.fft(y, n=pad * n, axis=0, workers=1)) ** 2
     return p.max(axis=0) / (np.median(p) / math.log(2))
 
 
@@ -131,8 +137,8 @@ def estimate(method: str, x: np.ndarray, profile: RadarProfile, vc: ValidCue, t_
             s = stat_noncoherent(z) / (noise * n_r)
         elif method == "entropy":
             s = entropy_noise_mean(n_c) - stat_entropy(z)
-        else:
-            s = stat_dpt(z)
+        else:  # the order of the motion the cue allows: 1 without acceleration, else 2
+            s = stat_dpt(z, order=1 if vc.accel_max == 0 else 2)
         s = np.where(inside, s, -np.inf)
         scores.append(s[inside])
         j = int(np.argmax(s))

@@ -61,3 +61,15 @@ def test_paper_detector_thresholds_hold_their_false_alarm_rate(method):
                                 Cue(0.0, 0.0, rate_window=(-5.0, 5.0)), method=method).detected
                  for i in range(30))
     assert alarms <= 2  # pfa 1 %: P(> 2 of 30) < 0.4 %
+
+
+def test_order_one_dpt_is_the_zero_padded_fft():
+    """001 Fig. 2: FFT and DPT are equivalent for M_p = 1 (order-1 DPT = padded FFT)."""
+    rng = np.random.default_rng(2)
+    n = 256
+    z = (rng.standard_normal((n, 40)) + 1j * rng.standard_normal((n, 40))) / np.sqrt(2)
+    z[:, 3] += 0.8 * np.exp(2j * np.pi * 0.123 * np.arange(n))
+    p = np.abs(np.fft.fft(z, n=2 * n, axis=0)) ** 2
+    np.testing.assert_allclose(detectors.stat_dpt(z, order=1),
+                               p.max(axis=0) / (np.median(p) / np.log(2)), rtol=1e-5)
+    assert np.argmax(detectors.stat_dpt(z, order=1)) == 3
