@@ -323,3 +323,30 @@ def test_sitl_workflow_ownship_from_the_autopilot(tmp_path):
     assert statuses[-1]["ownship"]["source"] == "mavlink"
     assert statuses[-1]["ownship"]["age_s"] < 1.0
     assert statuses[-1]["camera"]["frames"] > 30
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_signal_stops_the_real_time_run_with_exit_0_and_a_flushed_recording(tmp_path, sig):
+    import signal
+
+    record = tmp_path / "sig.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "daa.cli", "run", "--radar-model", "measurement", "--no-zenoh",
+         "--mavlink", f"udpout:127.0.0.1:{free_port(socket.SOCK_DGRAM)}", "--status", "off",
+         "--record", str(record)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:  # until the run has started and published status
+            if record.exists() and "ownship/status" in record.read_text(encoding="utf-8"):
+                break
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(getattr(signal, sig))
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err[-2000:]
+    lines = [json.loads(x) for x in record.read_text(encoding="utf-8").splitlines()]
+    assert lines[0]["kind"] == "header"
+    assert any(r["kind"] == "output" and r["key"].endswith("/status") for r in lines)
+    assert "Traceback" not in err
