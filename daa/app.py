@@ -451,7 +451,3 @@ class Application:
         elif not stale and self._ownship_stale:
             log.info("ownship position back")
         self._ownship_stale = stale
-
-
-def run_app(cfg: AppConfig) -> int:
-    return Application(cfg).execute()

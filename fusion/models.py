@@ -108,11 +108,6 @@ RANGE_RATE = MeasurementModel("range_rate", hx_range_rate, residual_plain, None,
 RANGE = MeasurementModel("range", hx_range, residual_plain, None, 1)
 
 
-def relative_state(x: np.ndarray, own: OwnshipState) -> tuple[np.ndarray, np.ndarray]:
-    """Intruder minus ownship: NED position and velocity."""
-    return x[:3] - own.position_ned_m, x[3:] - own.velocity_ned_mps
-
-
 def position_fix(own: OwnshipState, range_m: float, range_std_m: float, az_rad: float,
                  el_rad: float, doa_cov_rad2) -> tuple[np.ndarray, np.ndarray]:
     """NED position of a radar range + DoA fix and its first-order covariance

@@ -114,18 +114,6 @@ class KeystonePlan:
         val = np.take_along_axis(a, row[None, :], axis=0)[0]
         return FoldMap(fold, val * val, row + k_lo)
 
-    def rows_at(self, fold: np.ndarray, row_q: np.ndarray) -> np.ndarray:
-        """Full rows for many candidates: ``fold`` (K,) and ``row_q`` (K, R) in 1/Q units.
-
-        Returns ``(K, R, n_cols)``, the keystoned, fold-shifted slow-time spectra at those
-        fine rates, for a refined range transform.
-        """
-        n = np.arange(self.n_cols)
-        shift = np.stack([self._shift[int(f)] for f in fold])  # (K, n_cols)
-        idx = (n[None, None, :] * self._width + shift[:, None, :]
-               + (row_q[:, :, None] - self.q * self.n_c // 2 - self._j0))
-        return self.e.reshape(-1)[idx]
-
 
 def rate_of_row(fold, row, profile: RadarProfile, n_c: int):
     """Unfolded range rate (m/s) of fold ``fold`` and fine-rate row ``row`` (may be fractional)."""

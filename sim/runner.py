@@ -141,10 +141,6 @@ class ScenarioRun:
         """Time of the next queued event (inf if none; a dwell in flight is not one)."""
         return self._queue[0][0] if self._queue else math.inf
 
-    @property
-    def radar_busy(self) -> bool:
-        return self._in_flight is not None
-
     def run(self) -> RunLog:
         self.step_until(self.scenario.duration_s)
         return self.log
