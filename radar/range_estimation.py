@@ -43,7 +43,13 @@ import scipy.fft
 from radar import detectors, groups, keystone
 from radar.beamform import beam_weights, beamform
 from radar.ml import ChirpModel, ChirpSpectra, MatchedFilter
-from radar.motion import MotionBasis, pca_components, polynomial_order
+from radar.motion import (
+    MotionBasis,
+    ncv_eigenvalue,
+    pca_coefficient_bound,
+    pca_components,
+    polynomial_order,
+)
 from radar.parallel import parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, Cue, RangeFix, ValidCue
@@ -63,6 +69,8 @@ class RangeSettings:
     jerk_max_mps3 : bound on ``|rho'''|`` for the Lagrange model-order rule (eq. 21).
     coherence_min : C_min of the quantisation rule (eq. 17).
     pca_accel_noise : q (m^2/s^3) of the NCV model behind ``ml-pca`` (eqs. 25-27).
+    pca_eps_b : probability that the PCA coefficients leave their eq. 26 box; the first
+        mode is searched over that box, the others refined locally.
     grid_rows : largest direct ML grid (range x rate x acceleration points, each scanned
         in rate by an FFT) searched as is, for track-cued dwells; wider cues use the
         keystone or grouped searches.
@@ -79,6 +87,7 @@ class RangeSettings:
     jerk_max_mps3: float = 0.0
     coherence_min: float = 0.5
     pca_accel_noise: float = 1e-4
+    pca_eps_b: float = 0.01
     grid_rows: int = 3000
     workers: int | None = None
     null_fits: dict | None = None
@@ -284,7 +293,8 @@ def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
 
 # ---- stage 2: refinement on all the data ------------------------------------------------
 def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.ndarray,
-            profile: RadarProfile, rate_halfwidth: float, accel_halfwidth: float) -> np.ndarray:
+            profile: RadarProfile, rate_halfwidth: float, accel_halfwidth: float,
+            mode_halfwidth: float = 0.0) -> np.ndarray:
     """Each candidate at three ranges and a fan of accelerations, rate scanned by an FFT.
 
     Near a hypothesis the matched filter is, to first order, a DTFT over chirps in the rate
@@ -292,9 +302,10 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     per-chirp products ``y_c`` are computed once per range offset. Their residual Doppler is
     inside the stage-1 cell, so ``y`` is summed over blocks of ``D`` chirps first (a boxcar
     whose loss at the cell edge is under 0.5 dB), dechirped for each acceleration offset
-    (spaced by the eq. 17 tolerance, covering ``accel_halfwidth``), and one zero-padded FFT
-    covers the rate cell ``rate_halfwidth`` at a quarter-bin spacing. Returns the best
-    parameter vector of every candidate, (K, M+1).
+    (spaced by the eq. 17 tolerance, covering ``accel_halfwidth``, or for the PCA basis the
+    first mode's eq. 26 box ``mode_halfwidth`` if wider), and one zero-padded FFT covers the
+    rate cell ``rate_halfwidth`` at a quarter-bin spacing. Returns the best parameter vector
+    of every candidate, (K, M+1).
     """
     order = basis.order
     n_c = profile.chirps_per_dwell
@@ -312,7 +323,7 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     f2_span = float(np.ptp(f2)) or 1.0
     # an acceleration error da bends the range by da t_half^2 / 2 across the dwell; along f_2
     # the same bend is d_alpha2 * ptp(f_2)
-    width2 = accel_halfwidth * t_half**2 / 2 / f2_span if fan else 0.0
+    width2 = max(accel_halfwidth * t_half**2 / 2 / f2_span, mode_halfwidth) if fan else 0.0
     n_a = int(math.ceil(width2 / steps[2])) if fan else 0
     d2 = np.arange(-n_a, n_a + 1) * (steps[2] if fan else 0.0)  # offsets of alpha_2
     # residual Doppler of the cell, in cycles per chirp; block-sum by D within a quarter cycle
@@ -357,14 +368,15 @@ def seed_parameters(basis: MotionBasis, f_design: np.ndarray, t: np.ndarray,
 
 
 def _refine(x, profile: RadarProfile, cand: Candidates, basis: MotionBasis, noise: float,
-            settings: RangeSettings, rate_halfwidth: float,
-            accel_halfwidth: float) -> tuple[np.ndarray, float]:
+            settings: RangeSettings, rate_halfwidth: float, accel_halfwidth: float,
+            mode_halfwidth: float = 0.0) -> tuple[np.ndarray, float]:
     """Best ML fit among the candidates: screen them all, then Nelder-Mead on the best."""
     spectra = ChirpSpectra(x, profile)
     mf = MatchedFilter(spectra, ChirpModel.for_profile(profile, basis), noise)
     steps = basis.quantisation(profile.f0, settings.coherence_min)
     steps[0] = profile.range_bin / 4  # detection coherence: the constant is set by range
-    screened = _screen(mf, cand, basis, steps, profile, rate_halfwidth, accel_halfwidth)
+    screened = _screen(mf, cand, basis, steps, profile, rate_halfwidth, accel_halfwidth,
+                       mode_halfwidth)
     vals = mf.statistic(screened)
     return mf.refine(screened[int(np.argmax(vals))], steps)
 
@@ -424,6 +436,7 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
                         label)
     if search != "grid":
         cand = cand.top(settings.candidates * (4 if search == "groups" else 1))
+    mode_halfwidth = 0.0
     if method == "ml-pca" or (method == "auto" and order == 1 and search != "grid"):
         # nearly constant velocity: the PCA basis of the NCV model (001 sec. VI-B, "the
         # better choice for practical implementations") absorbs the velocity wander that a
@@ -432,11 +445,19 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
                                       settings.coherence_min))
         basis = MotionBasis("pca-ncv", 1 + n_pca, g.t_ref, g.duration)
         label = f"{label}+ml-pca{n_pca}"
+        # the first mode is searched over its eq. 26 box (coefficient of a unit-RMS mode:
+        # variance lambda_0 / T_m), which a large wander needs: the phase has lobes every
+        # eq. 17 step, so a local refinement from zero stops at the wrong one
+        mode_halfwidth = pca_coefficient_bound(
+            ncv_eigenvalue(0, g.duration, settings.pca_accel_noise) / g.duration, n_pca,
+            settings.pca_eps_b)
+        n_accel *= 1.0 + mode_halfwidth / basis.quantisation(profile.f0,
+                                                             settings.coherence_min)[2]
     else:
         basis = MotionBasis("poly", order, g.t_ref, g.duration)
         label = f"{label}+ml-poly{order}"
     alpha, stat = _refine(x, profile, cand, basis, noise, settings, rate_halfwidth,
-                          accel_halfwidth)
+                          accel_halfwidth, mode_halfwidth)
     thr = _threshold(_cells(profile, vc, n_accel), settings.pfa, search, settings.null_fits)
     snr = max(stat - 1.0, 1e-3)
     range_std, rate_std = _crlb(profile, snr)
