@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import datetime
 import math
 import time
@@ -165,7 +166,6 @@ def main(argv=None) -> None:
     ap.add_argument("--radar-model", choices=("signal", "measurement"), default="signal")
     ap.add_argument("--out", help="folder for fusion.csv / fusion.png")
     args = ap.parse_args(argv)
-    import dataclasses
     sc = load_scenario(args.scenario) if args.scenario else builtin_scenario("demo")
     sc = dataclasses.replace(sc, duration_s=min(args.duration, sc.duration_s))
     rows = []

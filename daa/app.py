@@ -265,12 +265,12 @@ class Application:
     def _on_state(self, t: float, states) -> None:
         msgs = [track_message(s, self.vehicle, self.origin, self.cfg.conflict) for s in states]
         self._latest = [m for m in msgs if m["status"] != "deleted"]
+        own = self.run.sensors.ownship(t)
         if self._track_every.due(t):
             for m in msgs:
                 self._publish(f"tracks/{m['track_id']}", m)
             if self.bus is not None:
                 self.bus.set_table(msgs)
-            own = self.run.sensors.ownship(t)
             for intr in self.scenario.intruders:
                 self._publish(f"sim/truth/{intr.id}", truth_message(
                     intr.id, t, intr.position(t), intr.velocity(t), own.position_ned_m,
@@ -278,7 +278,6 @@ class Application:
         if self.link is not None and self._adsb_every.due(t):
             from daa.mavlink_link import reportable
 
-            own = self.run.sensors.ownship(t)
             m = self.cfg.mavlink
             for s in states:
                 if reportable(s, m):
@@ -415,9 +414,10 @@ class Application:
     def _request_streams(self, hb) -> None:
         """An autopilot's heartbeat while its position is missing or stale: ask for the
         ownship streams (at most every 5 s)."""
-        if hb.autopilot == 8 or hb.get_srcSystem() == self.cfg.mavlink.system_id and (
-                hb.get_srcComponent() == self.cfg.mavlink.component_id):
-            return  # MAV_AUTOPILOT_INVALID (a GCS, another payload) or our own echo
+        from daa.mavlink_link import is_autopilot_heartbeat
+
+        if not is_autopilot_heartbeat(hb, self.cfg.mavlink):
+            return
         now = time.monotonic()
         fresh = self.live_ownship is not None and self.live_ownship.age(
             self.clock.now()) < OWNSHIP_STALE_S

@@ -90,6 +90,13 @@ def reportable(s: TrackState, cfg: MavlinkConfig) -> bool:
         cfg.adsb_max_speed_sigma_mps)
 
 
+def is_autopilot_heartbeat(hb, cfg: MavlinkConfig) -> bool:
+    """A ``HEARTBEAT`` from a flight controller: not ``MAV_AUTOPILOT_INVALID`` (a GCS,
+    another payload) and not our own echo."""
+    own = hb.get_srcSystem() == cfg.system_id and hb.get_srcComponent() == cfg.component_id
+    return hb.autopilot != mav.MAV_AUTOPILOT_INVALID and not own
+
+
 def callsign(track_id: str) -> bytes:
     digits = re.sub(r"\D", "", track_id)[-5:] or "0"
     return f"DAA{int(digits):05d}".encode()[:8]

@@ -20,18 +20,13 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 import zenoh  # noqa: E402
+from netutil import free_port  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from daa.messages import load_schema  # noqa: E402
 
 DURATION_S = 14.0
 VEHICLE = "e2e"
-
-
-def free_port(kind=socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def daa_cli(*args, timeout=180) -> subprocess.CompletedProcess:

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
+from netutil import free_port  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from daa import cli  # noqa: E402
@@ -35,12 +36,6 @@ from fusion.messages import TrackState  # noqa: E402
 from vision import CameraDetection  # noqa: E402
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
-
-
-def free_port(kind=socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def state(track_id="T0007", status="confirmed", pos=(800.0, -600.0, -150.0),
