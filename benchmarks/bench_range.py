@@ -1,11 +1,15 @@
 """Cost of ``radar.estimate_range`` in units of one single-thread scipy FFT pass over the cube.
 
-    python benchmarks/bench_range.py [--repeat 2]
+    python benchmarks/bench_range.py [--repeat 5]
 
 The baseline (``scipy.fft.fft(cube, axis=-1, workers=1)`` on the same 8 x 1024 x 2560
-cube) is measured in the same run. Rows: acquisition over +-50 m/s (default settings, one
-thread and all cores, and the faster half-chirp search), the 001 Fig. 3 window (+-5.8 m/s),
-an accelerating-target dwell, and track-cued dwells whose windows shrink the search.
+cube) is timed right before every repeat of every row, and each ratio is the best time of
+the row over the best baseline time (shared machines drift by tens of percent; pairing and
+minima keep the ratio stable). Rows: acquisition over +-50 m/s (default settings, one thread
+and all cores, and the fast stage-1 budget), the 001 Fig. 3 window (+-5.8 m/s), an
+accelerating-target dwell, and track-cued dwells whose windows shrink the search. The first
+row is a bound, not an estimator: the range FFTs alone of a fully coherent +-50 m/s search
+(one per fold and fine rate, on the beam), which no implementation of that search can skip.
 """
 
 from __future__ import annotations
@@ -16,23 +20,41 @@ import time
 import numpy as np
 import scipy.fft
 
-from radar import PROFILES, Cue, RangeSettings, estimate_range
+from radar import PROFILES, Cue, RangeSettings, estimate_range, keystone
 from radar.range_estimation import Geometry
 from sim.cube import CubeSynthesizer, Target
 
 
-def best_of(fn, repeat: int) -> tuple[float, object]:
-    best, out = float("inf"), None
+def paired_ratio(fn, baseline, repeat: int) -> tuple[float, object]:
+    """``min(time fn) / min(time baseline)``, the two timed in alternation."""
+    t_fn, t_base, out = [], [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
+        baseline()
+        t_base.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        t_fn.append(time.perf_counter() - t0)
+    return min(t_fn) / min(t_base), out
+
+
+def coherent_fft_bound(profile, rate_window) -> tuple[int, callable]:
+    """Folds of a fully coherent search over ``rate_window`` and a timer of its range FFTs."""
+    lo, hi = rate_window
+    folds = int(keystone.fold_index(hi, profile)) - int(keystone.fold_index(lo, profile)) + 1
+    rows = np.zeros((64, profile.samples_per_chirp), np.complex64)
+    blocks = folds * profile.chirps_per_dwell // rows.shape[0]
+
+    def run() -> None:
+        for _ in range(blocks):
+            scipy.fft.fft(rows, axis=-1, workers=1)
+
+    return folds, run
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     p = PROFILES["radarlog77"]
     g = Geometry.of(p)
@@ -40,14 +62,26 @@ def main() -> None:
                                                p.samples_per_chirp)) / 10))
     cube = CubeSynthesizer(p).synthesize(
         [Target(lambda t: 180.0 + 30.0 * (t - g.t_ref), [1.0, 0.0, 0.0], amp)], seed=3)
-    t_fft, _ = best_of(lambda: scipy.fft.fft(cube, axis=-1, workers=1), args.repeat)
-    print(f"cube {cube.shape}; baseline: one single-thread scipy FFT pass = {t_fft * 1e3:.0f} ms")
+
+    def baseline():
+        return scipy.fft.fft(cube, axis=-1, workers=1)
+
+    t0 = time.perf_counter()
+    baseline()
+    print(f"cube {cube.shape}; baseline: one single-thread scipy FFT pass "
+          f"(about {(time.perf_counter() - t0) * 1e3:.0f} ms here)")
+    folds, bound = coherent_fft_bound(p, (-50.0, 50.0))
+    ratio, _ = paired_ratio(bound, baseline, args.repeat)
+    print(f"{'bound: range FFTs of a fully coherent +-50 m/s search':<66} {ratio:6.2f}  "
+          f"({folds} folds x {p.chirps_per_dwell} x {p.samples_per_chirp} cells = "
+          f"{folds / p.n_rx:.1f} cube sizes)")
     one = RangeSettings(workers=1)
+    fast = RangeSettings(workers=1, search_cells=5e7, candidates=96)
+    wide = Cue(0.0, 0.0, rate_window=(-50, 50))
     rows = [
-        ("acquisition +-50 m/s, 1 thread", Cue(0.0, 0.0, rate_window=(-50, 50)), one),
-        ("acquisition +-50 m/s, all cores", Cue(0.0, 0.0, rate_window=(-50, 50)), None),
-        ("acquisition +-50 m/s, half-chirp search, 1 thread",
-         Cue(0.0, 0.0, rate_window=(-50, 50)), RangeSettings(workers=1, search_cells=1)),
+        ("acquisition +-50 m/s, 1 thread", wide, one),
+        ("acquisition +-50 m/s, all cores", wide, None),
+        ("acquisition +-50 m/s, fast budget (0.4 of each chirp), 1 thread", wide, fast),
         ("001 Fig. 3 window +-5.8 m/s, 1 thread", Cue(0.0, 0.0, rate_window=(-5.8, 5.8)), one),
         ("accelerating, +-2.9 m/s, |a| <= 2.8, 1 thread",
          Cue(0.0, 0.0, rate_window=(-2.9, 2.9), accel_max=2.8), one),
@@ -58,11 +92,12 @@ def main() -> None:
         ("track-cued with accel: 178-182 m, 29-31 m/s, |a| <= 0.5, 1 thread",
          Cue(0.0, 0.0, range_window=(178, 182), rate_window=(29, 31), accel_max=0.5), one),
     ]
-    print(f"{'dwell':<66} {'ms':>7} {'x FFT':>6}  fix")
+    print(f"{'dwell':<66} {'x FFT':>6}  fix")
     for label, cue, settings in rows:
-        t, fix = best_of(lambda c=cue, s=settings: estimate_range(cube, p, c, settings=s),
-                         args.repeat)
-        print(f"{label:<66} {t * 1e3:7.0f} {t / t_fft:6.2f}  "
+        ratio, fix = paired_ratio(
+            lambda c=cue, s=settings: estimate_range(cube, p, c, settings=s), baseline,
+            args.repeat)
+        print(f"{label:<66} {ratio:6.2f}  "
               f"{fix.range:.3f} m {fix.range_rate:+.3f} m/s {fix.snr_db:.1f} dB {fix.method}")
 
 

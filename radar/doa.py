@@ -119,8 +119,7 @@ def channel_amplitudes(cube: np.ndarray, profile: RadarProfile, range_m: float,
     g = Geometry.of(profile)
     model = ChirpModel.for_profile(profile, MotionBasis("poly", 2, g.t_ref, g.duration))
     phi, beat = model.phase_and_beat(np.array([range_m, rate_mps, accel_mps2 / 2]))
-    tau = (np.arange(profile.samples_per_chirp) - (profile.samples_per_chirp - 1) / 2) * (
-        profile.sample_interval)
+    tau = np.arange(profile.samples_per_chirp) * profile.sample_interval - model.tau_mid
     kernel = np.exp(-2j * np.pi * (beat[:, None] * tau[None, :] + phi[:, None])).astype(
         np.complex64)
     y = np.einsum("kcs,cs->k", cube, kernel).astype(complex)

@@ -34,6 +34,10 @@ from numpy.lib.stride_tricks import as_strided
 
 from radar.parallel import parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
+from radar.spectral import centred_fft
+
+#: fine-rate rows per block of :meth:`KeystonePlan.fold_map` (64 x 2560 values: 1.3 MB, in L2)
+_BLOCK_ROWS = 64
 
 
 def fold_index(rate_mps, profile: RadarProfile):
@@ -71,48 +75,76 @@ class KeystonePlan:
         n = np.arange(m)
         scale = 1.0 + kappa * n
         # 1. oversampled slow-time spectra per column, time origin at chirp n_c // 2
-        d = scipy.fft.fft(x[:, :m].T, n=qn, axis=-1, workers=workers or -1)
-        d *= np.exp(2j * np.pi * np.arange(qn) * (n_c // 2) / qn).astype(np.complex64)
+        d = centred_fft(x[:, :m].T, n_c // 2, qn, workers or -1)
         # 2. keystone over all fine rates and every fold shift the search will apply
         self._shift = {f: np.rint(qn * f * kappa * n / scale).astype(np.int64) for f in folds}
         lo = min(int(s.min()) for s in self._shift.values()) - qn // 2 - 2 * q
         hi = max(int(s.max()) for s in self._shift.values()) + qn // 2 + 2 * q
         self._j0 = lo
-        width = hi - lo + q
-        j = np.arange(lo, lo + width, dtype=float)
-        self.e = np.empty((m, width), np.complex64)
+        # E is stored as Q phase planes per column, e[n, r, i] = E[n, lo + r + Q i]: a fold
+        # reads one plane per column, so each fine-rate run is contiguous in memory
+        self._wq = wq = -(-(hi - lo + q) // q)
+        j = lo + np.arange(q)[:, None] + q * np.arange(wq)[None, :]
+        self.e = np.empty((m, q, wq), np.complex64)
 
         def keystone_rows(rows: range) -> None:
+            # round(j (1 + kappa n)) = j + round(j kappa n) for integer j; the product is
+            # below 100 here, so float32 rounds it right but at exact ties
+            jf = j.astype(np.float32)
+            t = np.empty_like(jf)
+            idx = np.empty(j.shape, np.intp)
             for i in rows:
-                self.e[i] = d[i].take(  # noqa: F821 (runs before the del below)
-                    np.rint(j * scale[i]).astype(np.intp) % qn)
+                np.rint(np.multiply(jf, np.float32(kappa * i), out=t), out=t)
+                np.add(j, t, out=idx, casting="unsafe")
+                np.take(d[i], idx, out=self.e[i], mode="wrap")  # noqa: F821 (before the del)
 
         step = -(-m // 8)
         parallel_map(keystone_rows, [range(i, min(m, i + step)) for i in range(0, m, step)],
                      workers)
         del d
-        flat = self.e.reshape(-1)
-        isz = flat.itemsize
-        self._rows = as_strided(flat, shape=(n_c, flat.size - q * (n_c - 1)),
-                                strides=(q * isz, isz))
-        self._width = width
+        self._flat = self.e.reshape(-1)
 
-    def fold_rows(self, fold: int, k_lo: int = 0, k_hi: int | None = None,
-                  offset: int = 0) -> np.ndarray:
-        """``X_F[k, n]`` for fine-rate rows ``k_lo..k_hi`` (offset in 1/Q rows), (rows, n_cols)."""
+    def _starts(self, fold: int) -> np.ndarray:
+        """Flat index of ``X_F[0, n]`` in ``e`` for every column ``n``."""
+        off = self._shift[fold] - self.q * self.n_c // 2 - self._j0
+        return (np.arange(self.n_cols) * self.q + off % self.q) * self._wq + off // self.q
+
+    def _rows(self, length: int) -> np.ndarray:
+        """``view[k, s] = e.flat[s + k]`` for ``k < length``: fold rows by column starts."""
+        flat = self._flat
+        return as_strided(flat, shape=(length, flat.size - length + 1),
+                          strides=(flat.itemsize, flat.itemsize))
+
+    def fold_rows(self, fold: int, k_lo: int = 0, k_hi: int | None = None) -> np.ndarray:
+        """``X_F[k, n]`` for fine-rate rows ``k_lo..k_hi``, (rows, n_cols)."""
         k_hi = self.n_c if k_hi is None else k_hi
-        n = np.arange(self.n_cols)
-        base = n * self._width + (self._shift[fold] - self.q * self.n_c // 2 - self._j0 + offset)
-        return self._rows[k_lo:k_hi, base]
+        return self._rows(k_hi - k_lo)[:, self._starts(fold) + k_lo]
 
     def fold_map(self, fold: int, k_lo: int, k_hi: int, n_fft: int) -> FoldMap:
-        """Coherent map of one fold reduced over fine rate: best row per range bin."""
-        y = scipy.fft.fft(self.fold_rows(fold, k_lo, k_hi), n=n_fft, axis=-1, workers=1,
-                          overwrite_x=True)
-        a = np.abs(y)
-        row = np.argmax(a, axis=0)
-        val = np.take_along_axis(a, row[None, :], axis=0)[0]
-        return FoldMap(fold, val * val, row + k_lo)
+        """Coherent map of one fold reduced over fine rate: best row per range bin.
+
+        Equal to ``max_k |FFT_n fold_rows(fold)[k]|^2`` (amplitudes truncated to 2^-13 or
+        so, see below); computed in blocks of ``_BLOCK_ROWS`` fine-rate rows that stay in
+        cache (gather, range FFT and reduction per block), since the whole map of a fold is
+        ten times the size of a core's cache. The reduction over rows keeps the row index
+        in the low mantissa bits of the float32 amplitude, so one elementwise maximum
+        gives the best value and its row together.
+        """
+        bits = max(1, int(self.n_c - 1).bit_length())
+        mask = np.int32((1 << bits) - 1)
+        best = np.zeros(n_fft, np.int32)
+        starts = self._starts(fold)
+        view = self._rows(_BLOCK_ROWS)
+        for k0 in range(k_lo, k_hi, _BLOCK_ROWS):
+            b = min(_BLOCK_ROWS, k_hi - k0)
+            y = scipy.fft.fft(view[:b, starts + k0], n=n_fft, axis=1, workers=1,
+                              overwrite_x=True)
+            packed = np.abs(y).view(np.int32)
+            packed &= ~mask
+            packed |= np.arange(k0, k0 + b, dtype=np.int32)[:, None]
+            np.maximum(best, np.maximum.reduce(packed, axis=0), out=best)
+        value = (best & ~mask).view(np.float32).astype(np.float64) ** 2
+        return FoldMap(fold, value, (best & mask).astype(np.int64))
 
 
 def rate_of_row(fold, row, profile: RadarProfile, n_c: int):

@@ -23,15 +23,17 @@ SNR of the beam.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
+from numpy.lib.stride_tricks import as_strided, sliding_window_view
 from scipy import optimize
 
 from radar.motion import MotionBasis
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
+from radar.spectral import centred_fft
 
 C = SPEED_OF_LIGHT
 _TAPS = 10
@@ -57,8 +59,11 @@ _BARY = {n: np.array([(-1.0) ** (n - 1 - j) / (math.factorial(j) * math.factoria
 class ChirpSpectra:
     """Centred, ``oversample``-times zero-padded range spectra of every chirp of a beam.
 
-    ``spectrum(f)`` returns ``S_c(f_c)`` for one frequency per chirp (Hz), time origin at the
-    chirp's centre sample. Axis order: ``(n_chirps, n_freq)``.
+    ``spectrum(f)`` returns ``S_c(f_c)`` for one frequency per chirp (Hz), time origin at
+    sample ``n_samples // 2`` (the chirp centre; :attr:`ChirpModel.tau_mid`).
+    Axis order: ``(n_chirps, n_freq)``; each row carries ``_WRAP`` wrapped bins at its end
+    so that an interpolation window never wraps. The Lagrange weights come from a table over
+    the fractional bin (``_TABLE`` steps, an error under 2e-4 of the peak).
     """
 
     def __init__(self, x: np.ndarray, profile: RadarProfile,
@@ -67,24 +72,44 @@ class ChirpSpectra:
         self.profile = profile
         self.n_fft = n_fft = oversample * n_s
         self.n_samples = n_s
-        spec = scipy.fft.fft(x, n=n_fft, axis=-1, workers=1)
-        spec *= np.exp(1j * np.pi * np.arange(n_fft) * (n_s - 1) / n_fft).astype(np.complex64)
-        self.spec = spec
+        self._ext = centred_fft(x, n_s // 2, n_fft, wrap=_WRAP)
         self.bin_hz = profile.sample_rate / n_fft
-        self._rows = np.arange(n_c)
+        self._row_offset = np.arange(n_c) * (n_fft + _WRAP)
 
-    def spectrum(self, f_hz: np.ndarray, taps: int = _TAPS) -> np.ndarray:
+    def spectrum(self, f_hz: np.ndarray, taps: int = _TAPS, shifts: int = 0) -> np.ndarray:
         """``S_c(f_c)`` for ``f_hz`` of shape ``(n_chirps,)`` or ``(n_chirps, H)``.
 
         ``taps`` trades accuracy for speed: 10 (default) is good to 1e-3, 6 to about 1e-2,
-        plenty for ranking candidates.
+        plenty for ranking candidates. ``shifts > 0`` also returns the neighbours
+        ``S_c(f_c + j bin_hz)``, ``j = -shifts..shifts``, on a new last axis: one wider window
+        and the same weights serve them all.
         """
+        length = taps + 2 * shifts
+        if length > _WRAP:
+            raise ValueError(f"taps + 2 shifts must be at most {_WRAP}, got {length}")
         m = np.asarray(f_hz, dtype=float) / self.bin_hz
-        m0 = np.floor(m).astype(np.int64) - (taps // 2 - 1)
-        w = lagrange_weights(m - m0, taps).astype(np.float32)
-        idx = (m0[..., None] + np.arange(taps)) % self.n_fft
-        idx += (self._rows * self.n_fft).reshape((-1,) + (1,) * (idx.ndim - 1))
-        return (self.spec.reshape(-1)[idx] * w).sum(axis=-1)
+        whole = np.floor(m)
+        weights = _weight_table(taps)[((m - whole) * _TABLE).astype(np.intp)]
+        start = (whole.astype(np.intp) - (taps // 2 - 1) - shifts) % self.n_fft
+        start += self._row_offset.reshape((-1,) + (1,) * (start.ndim - 1))
+        flat = self._ext.reshape(-1)
+        windows = as_strided(flat, shape=(flat.size - length + 1, length),
+                             strides=(flat.itemsize, flat.itemsize))[start]
+        if shifts == 0:
+            return (windows * weights).sum(axis=-1)
+        return np.matmul(sliding_window_view(windows, taps, axis=-1),
+                         weights[..., None].astype(np.complex64))[..., 0]
+
+
+_WRAP = 32  # bins repeated at the end of each spectrum row
+_TABLE = 8192
+
+
+@functools.cache
+def _weight_table(taps: int) -> np.ndarray:
+    """Lagrange weights at the centres of ``_TABLE`` steps of the fractional bin, (steps, taps)."""
+    u = (np.arange(_TABLE) + 0.5) / _TABLE + (taps // 2 - 1)
+    return lagrange_weights(u, taps).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -98,7 +123,7 @@ class ChirpModel:
 
     @classmethod
     def for_profile(cls, profile: RadarProfile, basis: MotionBasis) -> ChirpModel:
-        tau_mid = (profile.samples_per_chirp - 1) / 2 * profile.sample_interval
+        tau_mid = profile.samples_per_chirp // 2 * profile.sample_interval
         t_mid = np.arange(profile.chirps_per_dwell) * profile.chirp_interval + tau_mid
         return cls(profile, basis, t_mid, tau_mid)
 

@@ -35,7 +35,7 @@ integration, spectral entropy) are selectable methods for comparison (:mod:`rada
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.fft
@@ -57,6 +57,10 @@ from radar.types import Calibration, Cue, RangeFix, ValidCue
 METHODS = ("auto", "keystone", "groups", "ml-pca", "fft", "dpt", "noncoherent", "entropy")
 
 
+#: coherent stage-1 cells at which ``RangeSettings.candidates`` applies in full
+CANDIDATE_CELLS = 1e8
+
+
 @dataclass(frozen=True)
 class RangeSettings:
     """Tuning of :func:`estimate_range`; every field has a documented default.
@@ -64,7 +68,13 @@ class RangeSettings:
     pfa : false-alarm probability per dwell (noise-only cube reported as detected).
     search_cells : stage-1 budget in range x rate cells; a wider search uses a leading
         fraction of each chirp (never less than ``min_fraction``).
-    candidates : stage-1 cells refined on all the data.
+    candidates : stage-1 cells screened on all the data in a search of ``CANDIDATE_CELLS``
+        coherent cells or more, fewer in proportion for smaller searches (never fewer than
+        ``fan_candidates``). Stage 1 loses up to 3.9 dB each to range and rate straddle; at
+        the UAM demand's 17 dB (+-50 m/s, 1.4e8 cells) a straddling true cell ranked up to
+        about 340th (96 candidates missed 4 of 32 such dwells, 384 one).
+    fan_candidates : the best screened candidates whose first PCA mode is searched over its
+        eq. 26 box.
     doppler_oversample : Q of the keystone's slow-time spectra.
     jerk_max_mps3 : bound on ``|rho'''|`` for the Lagrange model-order rule (eq. 21).
     coherence_min : C_min of the quantisation rule (eq. 17).
@@ -81,8 +91,9 @@ class RangeSettings:
 
     pfa: float = 1e-2
     search_cells: float = 200e6
-    min_fraction: float = 0.5
-    candidates: int = 96
+    min_fraction: float = 0.4
+    candidates: int = 384
+    fan_candidates: int = 96
     doppler_oversample: int = 4
     jerk_max_mps3: float = 0.0
     coherence_min: float = 0.5
@@ -97,8 +108,9 @@ class RangeSettings:
             raise ValueError(f"RangeSettings.pfa must be in (0, 1), got {self.pfa}")
         if not 0 < self.min_fraction <= 1:
             raise ValueError("RangeSettings.min_fraction must be in (0, 1]")
-        if self.candidates < 1 or self.doppler_oversample < 1:
-            raise ValueError("RangeSettings.candidates and doppler_oversample must be >= 1")
+        if min(self.candidates, self.fan_candidates, self.doppler_oversample) < 1:
+            raise ValueError("RangeSettings.candidates, fan_candidates and doppler_oversample "
+                             "must be >= 1")
 
 
 # ---- input checks -------------------------------------------------------------------
@@ -167,8 +179,8 @@ def _grid_candidates(profile: RadarProfile, vc: ValidCue, g: Geometry,
     Range at half-bin steps; rate at steps short enough that the migration error over half
     the dwell stays under a quarter bin (and within a fold), each point's rate scanned
     +-half a step by the screen's FFT; acceleration at the eq. 17 step of ``alpha_2``.
-    Returns ``(candidates, rate_halfwidth, accel_halfwidth)`` or None when the grid has more
-    than ``settings.grid_rows`` points.
+    Returns ``(candidates, cell)`` or None when the grid has more than ``settings.grid_rows``
+    points.
     """
     half_t = g.duration / 2
     dr = profile.range_bin / 2
@@ -186,19 +198,19 @@ def _grid_candidates(profile: RadarProfile, vc: ValidCue, g: Geometry,
     aa = np.linspace(-vc.accel_max, vc.accel_max, na) if na > 1 else np.zeros(1)
     R, V, A = np.meshgrid(rr, vv, aa, indexing="ij")
     cand = Candidates(R.ravel(), V.ravel(), A.ravel(), np.zeros(R.size))
-    return cand, (v1 - v0) / (2 * max(nv - 1, 1)) + profile.doppler_bin, (
-        vc.accel_max / max(na - 1, 1) if na > 1 else 0.0)
+    return cand, Cell(dr / 2, (v1 - v0) / (2 * max(nv - 1, 1)) + profile.doppler_bin,
+                      vc.accel_max / max(na - 1, 1) if na > 1 else 0.0)
 
 
 #: Gumbel fits of the refined statistic's maximum over noise-only dwells, per search:
 #: location ``ln(cells) + offset`` and ``scale``. Fitted to 64 radarlog77 noise dwells each
-#: with ``sim.campaign.calibrate_null`` (keystone + PCA refinement at +-5.8 and +-50 m/s:
-#: offsets 2.79 and 2.28, scales 1.44 and 1.83, pooled to 2.5 and 1.65; groups at
-#: +-2.9 m/s, |a| <= 2.8: -0.71, 1.60). The refinement's local maximisation (over the PCA
-#: coefficients too) makes a cell worth more than one exponential and widens the tail; a
-#: grouped search visits fewer independent acceleration cells than the eq. 17 count.
-#: tests/test_range_estimation.py re-checks the false-alarm rate.
-NULL_FITS = {"keystone": (2.5, 1.65), "groups": (-0.7, 1.6), "grid": (1.6, 1.37)}
+#: with ``sim.campaign.calibrate_null`` (keystone + 384 screened candidates + PCA
+#: refinement at +-5.8 and +-50 m/s: offsets 3.56 and 3.34, scales 1.41 and 1.45, pooled to
+#: 3.45 and 1.43; groups at +-2.9 m/s, |a| <= 2.8: -0.71, 1.60). The refinement's local
+#: maximisation (over the PCA coefficients too) makes a cell worth more than one
+#: exponential; a grouped search visits fewer independent acceleration cells than the eq.
+#: 17 count. tests/test_range_estimation.py re-checks the false-alarm rate.
+NULL_FITS = {"keystone": (3.45, 1.43), "groups": (-0.7, 1.6), "grid": (1.6, 1.37)}
 
 
 def _threshold(cells: float, pfa: float, search: str, fits: dict | None = None) -> float:
@@ -250,6 +262,19 @@ class Candidates:
         return Candidates(self.range_m[o], self.rate_mps[o], self.accel_mps2[o], self.value[o])
 
 
+@dataclass(frozen=True)
+class Cell:
+    """Half-widths of a stage-1 cell about its candidate: what the screen must cover.
+
+    ``mode`` is the eq. 26 box of the first PCA coefficient when that basis is used.
+    """
+
+    range_m: float
+    rate_mps: float
+    accel_mps2: float = 0.0
+    mode: float = 0.0
+
+
 def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
                          settings: RangeSettings) -> tuple[Candidates, int]:
     n_c, n_s = x.shape
@@ -259,6 +284,9 @@ def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
     n_range_full = n_s * (vc.range_window[1] - vc.range_window[0]) / profile.max_range
     cells = len(folds) * n_c * max(n_range_full, 1.0)
     fraction = min(1.0, max(settings.min_fraction, settings.search_cells / cells))
+    # the noise cells above a given level grow with the search: so does the list
+    n_keep = int(np.clip(settings.candidates * cells * fraction / CANDIDATE_CELLS,
+                         settings.fan_candidates, settings.candidates))
     n_cols = scipy.fft.next_fast_len(int(round(fraction * n_s)))
     n_cols = min(n_cols, n_s)
     plan = keystone.KeystonePlan(x, profile, folds, n_cols=n_cols,
@@ -282,69 +310,90 @@ def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
         peak[1:] &= val[1:] >= val[:-1]
         peak[:-1] &= val[:-1] >= val[1:]
         keep = np.nonzero(inside & peak)[0]
-        best = keep[np.argsort(val[keep])[::-1][:settings.candidates]]
+        best = keep[np.argsort(val[keep])[::-1][:n_keep]]
         return rho_ref[best], v[best], val[best] / (n_c * n_cols)
 
     ranges, rates, values = zip(*parallel_map(one_fold, folds, settings.workers), strict=True)
     cand = Candidates(np.concatenate(ranges), np.concatenate(rates),
                       np.zeros(sum(r.size for r in ranges)), np.concatenate(values))
-    return cand, n_cols
+    return cand.top(n_keep), n_cols
 
 
 # ---- stage 2: refinement on all the data ------------------------------------------------
 def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.ndarray,
-            profile: RadarProfile, rate_halfwidth: float, accel_halfwidth: float,
-            mode_halfwidth: float = 0.0) -> np.ndarray:
-    """Each candidate at three ranges and a fan of accelerations, rate scanned by an FFT.
+            profile: RadarProfile, cell: Cell,
+            fan_top: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each candidate at a few ranges and a fan of accelerations, rate scanned by a DFT.
 
     Near a hypothesis the matched filter is, to first order, a DTFT over chirps in the rate
     error and a chirp in the acceleration error (the beat frequency barely moves), so the
-    per-chirp products ``y_c`` are computed once per range offset. Their residual Doppler is
+    per-chirp products ``y_c`` are computed once per range offset (half a range bin apart,
+    covering the cell's range half-width). Their residual Doppler is
     inside the stage-1 cell, so ``y`` is summed over blocks of ``D`` chirps first (a boxcar
     whose loss at the cell edge is under 0.5 dB), dechirped for each acceleration offset
-    (spaced by the eq. 17 tolerance, covering ``accel_halfwidth``, or for the PCA basis the
-    first mode's eq. 26 box ``mode_halfwidth`` if wider), and one zero-padded FFT covers the
-    rate cell ``rate_halfwidth`` at a quarter-bin spacing. Returns the best parameter vector
-    of every candidate, (K, M+1).
+    (spaced by the eq. 17 tolerance, covering the cell's acceleration, or for the PCA basis
+    the first mode's eq. 26 box if wider), and a DFT (a zero-padded FFT's bins) covers the
+    cell's rate at a quarter-bin spacing. Every candidate is first screened on its own
+    ``alpha_2`` (this alone removes stage 1's straddle losses); the fan then goes to all of
+    them, or to the ``fan_top`` best of that first pass. Returns the best parameter vector of
+    every candidate, (K, M+1), and its screen value (K,).
     """
     order = basis.order
     n_c = profile.chirps_per_dwell
     k = len(cand.value)
     fan = order >= 2  # perturb along basis function 2 (the quadratic or first PCA mode)
     f_design = mf._design[0]
-    alpha = np.repeat(seed_parameters(basis, f_design, mf.model.t_mid, cand)[:, None], 3, axis=1)
-    alpha[:, :, 0] += np.array([-1.0, 0.0, 1.0]) * 2 * steps[0]
-    flat = alpha.reshape(-1, order + 1)
-    phi, beat = mf.model.phase_and_beat(flat, mf._design)  # (H, n_c)
-    y = np.exp(-2j * np.pi * phi).astype(np.complex64) * mf.spectra.spectrum(beat.T, taps=6).T
+    # range offsets of one spectral bin (half a range bin): the same interpolation weights
+    # at neighbouring bins; the offset's phase is a constant over the chirps (to 2e-4 cycles)
+    dr = mf.spectra.bin_hz * SPEED_OF_LIGHT / (2 * profile.chirp_slope)
+    n_r = int(math.ceil(cell.range_m / dr - 1e-9))
+    alpha = np.repeat(seed_parameters(basis, f_design, mf.model.t_mid, cand)[:, None],
+                      2 * n_r + 1, axis=1)
+    alpha[:, :, 0] += np.arange(-n_r, n_r + 1) * dr
+    phi, beat = mf.model.phase_and_beat(alpha[:, n_r], mf._design)  # (K, n_c)
+    spec = mf.spectra.spectrum(beat.T, taps=6, shifts=n_r)  # (n_c, K, offsets)
+    y = np.exp(-2j * np.pi * phi).astype(np.complex64)[:, None, :] * spec.transpose(1, 2, 0)
     # the fan spans the acceleration half-width, mapped onto basis function 2's scale
     t_half = profile.dwell_time / 2
     f2 = f_design[:, 2] if fan else np.zeros(n_c)
     f2_span = float(np.ptp(f2)) or 1.0
     # an acceleration error da bends the range by da t_half^2 / 2 across the dwell; along f_2
     # the same bend is d_alpha2 * ptp(f_2)
-    width2 = max(accel_halfwidth * t_half**2 / 2 / f2_span, mode_halfwidth) if fan else 0.0
+    width2 = max(cell.accel_mps2 * t_half**2 / 2 / f2_span, cell.mode) if fan else 0.0
     n_a = int(math.ceil(width2 / steps[2])) if fan else 0
     d2 = np.arange(-n_a, n_a + 1) * (steps[2] if fan else 0.0)  # offsets of alpha_2
     # residual Doppler of the cell, in cycles per chirp; block-sum by D within a quarter cycle
-    nu_max = (rate_halfwidth + accel_halfwidth * t_half + 2 * profile.doppler_bin) / (
+    nu_max = (cell.rate_mps + cell.accel_mps2 * t_half + 2 * profile.doppler_bin) / (
         profile.rate_span)
     dec = 1 << max(0, min(int(math.log2(max(0.25 / nu_max, 1.0))), int(math.log2(n_c // 64))))
     f2b = f2.reshape(-1, dec).mean(axis=1)
-    y = y.reshape(y.shape[0], -1, dec).sum(axis=-1)
-    chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b)
-    z = y[:, None, :] * chirp[None, :, :]  # (H, n_a, n_blocks)
+    y = y.reshape(k, 2 * n_r + 1, -1, dec).sum(axis=-1)  # (K, offsets, n_blocks)
+    # the rate cell at a quarter-bin spacing: a DFT at those few frequencies (a matrix
+    # product), what a 4x zero-padded FFT would give at its bins m
     pad = 4 * n_c // dec
-    spec = scipy.fft.fft(z, n=pad, axis=-1, workers=1)
-    half = int(math.ceil((rate_halfwidth / profile.rate_span + 1 / n_c) * pad * dec))
+    half = int(math.ceil((cell.rate_mps / profile.rate_span + 1 / n_c) * pad * dec))
     m = np.arange(-half, half + 1)
-    vals = (np.abs(spec[..., m % pad]) ** 2).reshape(k, -1)
-    off, ai, mi = np.unravel_index(np.argmax(vals, axis=1), (3, d2.size, m.size))
+    dft = np.exp(-2j * np.pi * np.outer(np.arange(y.shape[-1]), m) / pad).astype(np.complex64)
+    # every candidate on its own alpha_2 first; then the fan for all of them, or for the
+    # fan_top best of that first pass (a wander box search of the likely ones)
+    vals = (np.abs(y @ dft) ** 2).reshape(k, -1)
+    best = np.argmax(vals, axis=1)
+    value = vals[np.arange(k), best]
+    off, mi = np.unravel_index(best, (2 * n_r + 1, m.size))
+    ai = np.full(k, n_a)
+    if n_a:
+        sel = np.argsort(value)[::-1][:fan_top] if fan_top else np.arange(k)
+        chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b)
+        z = y[sel][:, :, None, :] * chirp.astype(np.complex64)  # (k', offsets, n_a, n_b)
+        fan_vals = (np.abs(z @ dft) ** 2).reshape(sel.size, -1)
+        fan_best = np.argmax(fan_vals, axis=1)
+        value[sel] = fan_vals[np.arange(sel.size), fan_best]
+        off[sel], ai[sel], mi[sel] = np.unravel_index(fan_best, (2 * n_r + 1, d2.size, m.size))
     out = alpha[np.arange(k), off].copy()
     out[:, 1] += m[mi] / (pad * dec) * profile.rate_span
     if fan:
         out[:, 2] += d2[ai]
-    return out
+    return out, value
 
 
 def seed_parameters(basis: MotionBasis, f_design: np.ndarray, t: np.ndarray,
@@ -367,18 +416,23 @@ def seed_parameters(basis: MotionBasis, f_design: np.ndarray, t: np.ndarray,
     return sol.T
 
 
+#: screened candidates re-scored with the accurate statistic before the local refinement
+_RESCORE = 8
+
+
 def _refine(x, profile: RadarProfile, cand: Candidates, basis: MotionBasis, noise: float,
-            settings: RangeSettings, rate_halfwidth: float, accel_halfwidth: float,
-            mode_halfwidth: float = 0.0) -> tuple[np.ndarray, float]:
-    """Best ML fit among the candidates: screen them all, then Nelder-Mead on the best."""
+            settings: RangeSettings, cell: Cell) -> tuple[np.ndarray, float]:
+    """Best ML fit among the candidates: screen them all, re-score the best few with the
+    accurate statistic, then Nelder-Mead on the winner."""
     spectra = ChirpSpectra(x, profile)
     mf = MatchedFilter(spectra, ChirpModel.for_profile(profile, basis), noise)
     steps = basis.quantisation(profile.f0, settings.coherence_min)
     steps[0] = profile.range_bin / 4  # detection coherence: the constant is set by range
-    screened = _screen(mf, cand, basis, steps, profile, rate_halfwidth, accel_halfwidth,
-                       mode_halfwidth)
-    vals = mf.statistic(screened)
-    return mf.refine(screened[int(np.argmax(vals))], steps)
+    # an acceleration cell needs its fan everywhere; the PCA wander box only on the likely
+    fan_top = None if cell.accel_mps2 > 0 else settings.fan_candidates
+    screened, value = _screen(mf, cand, basis, steps, profile, cell, fan_top)
+    best = screened[np.argsort(value)[::-1][:_RESCORE]]
+    return mf.refine(best[int(np.argmax(mf.statistic(best)))], steps)
 
 
 def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
@@ -412,31 +466,32 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
     search = method if method in ("keystone", "groups") else (
         "grid" if grid is not None else "keystone" if order == 1 else "groups")
     if search == "grid":
-        cand, rate_halfwidth, accel_halfwidth = grid
+        cand, cell = grid
         order = max(order, 2 if vc.accel_max > 0 else 1)
         label = f"ml-grid[{cand.value.size}]"
     elif search == "keystone":
         cand, n_cols = _keystone_candidates(x, profile, vc, g, settings)
-        accel_halfwidth, rate_halfwidth = 0.0, profile.doppler_bin / 2
+        # a stage-1 range bin is n_samples / n_cols fine bins
+        cell = Cell(profile.range_bin * profile.samples_per_chirp / n_cols / 2,
+                    profile.doppler_bin / 2)
         label = "keystone" + ("" if n_cols == profile.samples_per_chirp else
                               f"[{n_cols}/{profile.samples_per_chirp}]")
     else:
         (rr, vv, aa, val), n, n_groups = groups.accel_search(
             x, profile, vc.rate_window, vc.accel_max, vc.range_window, g.t_ref,
-            settings.candidates // 2, settings.workers)
+            settings.candidates // 8, settings.workers)
         cand = Candidates(rr, vv, aa, val)
         # the stage-1 cell is a diamond in (rate, acceleration): a grid point can be off by a
         # whole step along its diagonal, so the screen spans a full step each way
-        accel_halfwidth = groups.accel_step(profile, n)
-        rate_halfwidth = profile.rate_span / (2 * n)
+        cell = Cell(profile.range_bin / 2, profile.rate_span / (2 * n),
+                    groups.accel_step(profile, n))
         label = f"groups[{n_groups}x{n}]"
     n_accel = accel_cells(profile, vc, settings)
     if cand.value.size == 0:
         return RangeFix(False, math.nan, math.nan, g.t_ref, -math.inf, math.inf, math.inf,
                         label)
-    if search != "grid":
-        cand = cand.top(settings.candidates * (4 if search == "groups" else 1))
-    mode_halfwidth = 0.0
+    if search == "groups":
+        cand = cand.top(settings.candidates)
     if method == "ml-pca" or (method == "auto" and order == 1 and search != "grid"):
         # nearly constant velocity: the PCA basis of the NCV model (001 sec. VI-B, "the
         # better choice for practical implementations") absorbs the velocity wander that a
@@ -448,16 +503,15 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
         # the first mode is searched over its eq. 26 box (coefficient of a unit-RMS mode:
         # variance lambda_0 / T_m), which a large wander needs: the phase has lobes every
         # eq. 17 step, so a local refinement from zero stops at the wrong one
-        mode_halfwidth = pca_coefficient_bound(
+        mode = pca_coefficient_bound(
             ncv_eigenvalue(0, g.duration, settings.pca_accel_noise) / g.duration, n_pca,
             settings.pca_eps_b)
-        n_accel *= 1.0 + mode_halfwidth / basis.quantisation(profile.f0,
-                                                             settings.coherence_min)[2]
+        cell = replace(cell, mode=mode)
+        n_accel *= 1.0 + mode / basis.quantisation(profile.f0, settings.coherence_min)[2]
     else:
         basis = MotionBasis("poly", order, g.t_ref, g.duration)
         label = f"{label}+ml-poly{order}"
-    alpha, stat = _refine(x, profile, cand, basis, noise, settings, rate_halfwidth,
-                          accel_halfwidth, mode_halfwidth)
+    alpha, stat = _refine(x, profile, cand, basis, noise, settings, cell)
     thr = _threshold(_cells(profile, vc, n_accel), settings.pfa, search, settings.null_fits)
     snr = max(stat - 1.0, 1e-3)
     range_std, rate_std = _crlb(profile, snr)

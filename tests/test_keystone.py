@@ -59,6 +59,22 @@ def test_fold_maps_are_unit_gain_on_noise():
     assert np.mean(cells > np.log(20)) == pytest.approx(0.05, abs=0.005)
 
 
+def test_blocked_fold_map_equals_the_whole_map_reduced(monkeypatch):
+    monkeypatch.setattr(keystone, "_BLOCK_ROWS", 20)
+    rng = np.random.default_rng(3)
+    x = ((rng.standard_normal(P.cube_shape[1:]) + 1j * rng.standard_normal(P.cube_shape[1:]))
+         / np.sqrt(2)).astype(np.complex64)
+    plan = keystone.KeystonePlan(x, P, range(-3, 4), n_cols=P.samples_per_chirp // 2)
+    for fold, (k_lo, k_hi) in [(-3, (5, P.chirps_per_dwell)), (2, (0, 77))]:
+        y = np.abs(scipy.fft.fft(plan.fold_rows(fold, k_lo, k_hi), axis=-1)) ** 2
+        fm = plan.fold_map(fold, k_lo, k_hi, plan.n_cols)
+        # amplitudes carry the row in their low 7 mantissa bits: 2^-16 relative
+        np.testing.assert_allclose(fm.value, y.max(axis=0), rtol=1e-4)
+        cols = np.arange(plan.n_cols)
+        np.testing.assert_allclose(y[fm.row - k_lo, cols], y.max(axis=0), rtol=1e-4)
+        assert np.mean(fm.row - k_lo == np.argmax(y, axis=0)) > 0.99
+
+
 def test_folds_are_told_apart_by_their_migration():
     # a full 1.05 s dwell: one fold of rate error mis-compensates 13.5 bins of migration
     p = FULL77

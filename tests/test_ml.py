@@ -27,7 +27,7 @@ def test_chirp_spectra_match_the_exact_dtft():
         np.complex64)
     cs = ChirpSpectra(x, SMALL77.with_(chirps_per_dwell=n_c))
     f = rng.uniform(0, SMALL77.sample_rate, (n_c, 7))
-    tau = (np.arange(n_s) - (n_s - 1) / 2) / SMALL77.sample_rate  # centred fast time
+    tau = (np.arange(n_s) - n_s // 2) / SMALL77.sample_rate  # centred fast time
     exact = np.einsum("cs,chs->ch", x.astype(complex),
                       np.exp(-2j * np.pi * f[..., None] * tau[None, None, :]))
     got = cs.spectrum(f)
@@ -38,6 +38,23 @@ def test_chirp_spectra_match_the_exact_dtft():
     ff = (123.37 + rng.uniform(-1, 1, (1, 20))) * SMALL77.sample_rate / n_s
     ex = np.exp(-2j * np.pi * ff[..., None] * tau) @ tone[0].astype(complex)
     assert np.max(np.abs(cs1.spectrum(ff) - ex)) / n_s < 1.1e-3
+
+
+def test_spectrum_shifts_are_the_neighbouring_bins():
+    rng = np.random.default_rng(4)
+    p = SMALL77.with_(chirps_per_dwell=3)
+    x = (rng.standard_normal((3, p.samples_per_chirp)) + 1j * rng.standard_normal(
+        (3, p.samples_per_chirp))).astype(np.complex64)
+    cs = ChirpSpectra(x, p)
+    f = rng.uniform(0, p.sample_rate, (3, 5))
+    f[0, 0] = 0.2 * cs.bin_hz  # windows that wrap below bin 0 and past the last bin
+    f[1, 0] = p.sample_rate - 0.3 * cs.bin_hz
+    got = cs.spectrum(f, taps=6, shifts=2)
+    for j in range(-2, 3):
+        np.testing.assert_allclose(got[..., j + 2], cs.spectrum(f + j * cs.bin_hz, taps=6),
+                                   rtol=1e-5, atol=1e-4)
+    with pytest.raises(ValueError, match="shifts"):
+        cs.spectrum(f, taps=10, shifts=12)
 
 
 @pytest.mark.parametrize("v,a", [(0.3, 0.0), (45.0, 0.0), (-30.0, 2.5), (5.0, -1.0)])
