@@ -137,8 +137,8 @@ class KeystonePlan:
         view = self._rows(_BLOCK_ROWS)
         for k0 in range(k_lo, k_hi, _BLOCK_ROWS):
             b = min(_BLOCK_ROWS, k_hi - k0)
-            y = scipy.fft.fft(view[:b, starts + k0], n=n_fft, axis=1, workers=1,
-                              overwrite_x=True)
+            rows = (view if b == _BLOCK_ROWS else self._rows(b))[:, starts + k0]
+            y = scipy.fft.fft(rows, n=n_fft, axis=1, workers=1, overwrite_x=True)
             packed = np.abs(y).view(np.int32)
             packed &= ~mask
             packed |= np.arange(k0, k0 + b, dtype=np.int32)[:, None]

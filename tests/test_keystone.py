@@ -65,7 +65,9 @@ def test_blocked_fold_map_equals_the_whole_map_reduced(monkeypatch):
     x = ((rng.standard_normal(P.cube_shape[1:]) + 1j * rng.standard_normal(P.cube_shape[1:]))
          / np.sqrt(2)).astype(np.complex64)
     plan = keystone.KeystonePlan(x, P, range(-3, 4), n_cols=P.samples_per_chirp // 2)
-    for fold, (k_lo, k_hi) in [(-3, (5, P.chirps_per_dwell)), (2, (0, 77))]:
+    # the last fold's last block ends at the last stored value: no read past it
+    for fold, (k_lo, k_hi) in [(-3, (5, P.chirps_per_dwell)), (2, (0, 77)),
+                               (-1, (P.chirps_per_dwell - 45, P.chirps_per_dwell))]:
         y = np.abs(scipy.fft.fft(plan.fold_rows(fold, k_lo, k_hi), axis=-1)) ** 2
         fm = plan.fold_map(fold, k_lo, k_hi, plan.n_cols)
         # amplitudes carry the row in their low 7 mantissa bits: 2^-16 relative
