@@ -178,7 +178,7 @@ def _grid_candidates(profile: RadarProfile, vc: ValidCue, g: Geometry,
 
     Range at half-bin steps; rate at steps short enough that the migration error over half
     the dwell stays under a quarter bin (and within a fold), each point's rate scanned
-    +-half a step by the screen's FFT; acceleration at the eq. 17 step of ``alpha_2``.
+    +-half a step by the screen's DFT; acceleration at the eq. 17 step of ``alpha_2``.
     Returns ``(candidates, cell)`` or None when the grid has more than ``settings.grid_rows``
     points.
     """
