@@ -57,8 +57,9 @@ from radar.types import Calibration, Cue, RangeFix, ValidCue
 METHODS = ("auto", "keystone", "groups", "ml-pca", "fft", "dpt", "noncoherent", "entropy")
 
 
-#: coherent stage-1 cells at which ``RangeSettings.candidates`` applies in full
-CANDIDATE_CELLS = 1e8
+#: coherent stage-1 cells at which ``RangeSettings.candidates`` applies in full (the 001
+#: Fig. 3 window, +-5.8 m/s, has 1.8e7; +-50 m/s 1.4e8; track-cued windows 1e5-1e6)
+CANDIDATE_CELLS = 1e7
 
 
 @dataclass(frozen=True)
@@ -72,7 +73,8 @@ class RangeSettings:
         coherent cells or more, fewer in proportion for smaller searches (never fewer than
         ``fan_candidates``). Stage 1 loses up to 3.9 dB each to range and rate straddle; at
         the UAM demand's 17 dB (+-50 m/s, 1.4e8 cells) a straddling true cell ranked up to
-        about 340th (96 candidates missed 4 of 32 such dwells, 384 one).
+        about 340th: 96 candidates missed 4 of 32 such dwells, 384 one (constant velocity
+        at 16 dB, +-5.8 m/s: 3 and 1).
     fan_candidates : the best screened candidates whose first PCA mode is searched over its
         eq. 26 box.
     doppler_oversample : Q of the keystone's slow-time spectra.
