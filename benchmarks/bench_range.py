@@ -22,7 +22,8 @@ import scipy.fft
 
 from radar import PROFILES, Cue, RangeSettings, estimate_range, keystone
 from radar.range_estimation import Geometry
-from sim.cube import CubeSynthesizer, Target
+from sim.cube import CubeSynthesizer, Target, amplitude_for_snr
+from sim.link_budget import coherent_gain_db
 
 
 def paired_ratio(fn, baseline, repeat: int) -> tuple[float, object]:
@@ -58,8 +59,7 @@ def main() -> None:
     args = ap.parse_args()
     p = PROFILES["radarlog77"]
     g = Geometry.of(p)
-    amp = np.sqrt(10 ** ((18.0 - 10 * np.log10(p.n_rx * p.chirps_per_dwell *
-                                               p.samples_per_chirp)) / 10))
+    amp = amplitude_for_snr(18.0 - coherent_gain_db(p))
     cube = CubeSynthesizer(p).synthesize(
         [Target(lambda t: 180.0 + 30.0 * (t - g.t_ref), [1.0, 0.0, 0.0], amp)], seed=3)
 

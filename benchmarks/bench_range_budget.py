@@ -20,7 +20,8 @@ import numpy as np
 from frames import az_el_from_direction
 from radar import PROFILES, Cue, RangeSettings, estimate_range
 from radar.range_estimation import Geometry
-from sim.cube import CubeSynthesizer, Target
+from sim.cube import CubeSynthesizer, Target, amplitude_for_snr
+from sim.link_budget import coherent_gain_db
 
 PROFILE = PROFILES["radarlog77"]
 BUDGETS = {"default": RangeSettings(workers=1),
@@ -37,8 +38,8 @@ def dwell(task: tuple[float, int]) -> list[bool]:
     az, el = az_el_from_direction(u)
     r0, v = rng.uniform(30, 350), rng.choice([-1, 1]) * rng.uniform(15, 45)
     g = Geometry.of(PROFILE)
-    n_cells = PROFILE.n_rx * PROFILE.chirps_per_dwell * PROFILE.samples_per_chirp
-    amp = math.sqrt(10 ** (snr_db / 10) / n_cells) * np.exp(2j * math.pi * rng.random())
+    amp = amplitude_for_snr(snr_db - coherent_gain_db(PROFILE),
+                            phase_rad=2 * math.pi * rng.random())
     cube = CubeSynthesizer(PROFILE, workers=1).synthesize(
         [Target(lambda t: r0 + v * (t - g.t_ref), u, amp)], seed=seed)
     d = math.radians(0.35)

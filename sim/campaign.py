@@ -19,7 +19,8 @@ import numpy as np
 
 from radar import Cue, RadarProfile, RangeSettings, estimate_range
 from radar.range_estimation import Geometry
-from sim.cube import CubeSynthesizer, Target
+from sim.cube import CubeSynthesizer, Target, amplitude_for_snr
+from sim.link_budget import coherent_gain_db
 
 
 class Progress:
@@ -133,8 +134,8 @@ def fix_trial(task) -> dict:
     profile, traj, snr_out_db, cue, methods, seed = task
     rng = np.random.default_rng(seed)
     g = Geometry.of(profile)
-    n_cells = profile.n_rx * profile.chirps_per_dwell * profile.samples_per_chirp
-    amp = math.sqrt(10 ** (snr_out_db / 10) / n_cells) * np.exp(2j * math.pi * rng.random())
+    amp = amplitude_for_snr(snr_out_db - coherent_gain_db(profile),
+                            phase_rad=2 * math.pi * rng.random())
     u = np.array([math.cos(cue.el) * math.cos(cue.az), math.cos(cue.el) * math.sin(cue.az),
                   -math.sin(cue.el)])
     rho = traj.rho_fn(g.t_ref, profile.dwell_time)
