@@ -38,6 +38,8 @@ from radar.spectral import centred_fft
 
 #: fine-rate rows per block of :meth:`KeystonePlan.fold_map` (64 x 2560 values: 1.3 MB, in L2)
 _BLOCK_ROWS = 64
+#: fast-time columns per task of the plan (64 x 4096 slow-time bins: 2 MB)
+_PLAN_COLUMNS = 64
 
 
 def fold_index(rate_mps, profile: RadarProfile):
@@ -74,9 +76,7 @@ class KeystonePlan:
         self.kappa = kappa = profile.chirp_slope * profile.sample_interval / profile.f0
         n = np.arange(m)
         scale = 1.0 + kappa * n
-        # 1. oversampled slow-time spectra per column, time origin at chirp n_c // 2
-        d = centred_fft(x[:, :m].T, n_c // 2, qn, workers or -1)
-        # 2. keystone over all fine rates and every fold shift the search will apply
+        # the keystone's extent: all fine rates and every fold shift the search will apply
         self._shift = {f: np.rint(qn * f * kappa * n / scale).astype(np.int64) for f in folds}
         lo = min(int(s.min()) for s in self._shift.values()) - qn // 2 - 2 * q
         hi = max(int(s.max()) for s in self._shift.values()) + qn // 2 + 2 * q
@@ -87,21 +87,23 @@ class KeystonePlan:
         j = lo + np.arange(q)[:, None] + q * np.arange(wq)[None, :]
         self.e = np.empty((m, q, wq), np.complex64)
 
-        def keystone_rows(rows: range) -> None:
-            # round(j (1 + kappa n)) = j + round(j kappa n) for integer j; the product is
-            # below 100 here, so float32 rounds it right but at exact ties
+        def keystone_columns(cols: range) -> None:
+            # oversampled slow-time spectra of these columns, time origin at chirp n_c // 2,
+            # then their keystone. round(j (1 + kappa n)) = j + round(j kappa n)
+            # for integer j; the product is below 100 here, so float32 rounds it right
+            # but at exact ties
+            d = centred_fft(x[:, cols.start:cols.stop].T, n_c // 2, qn)
             jf = j.astype(np.float32)
             t = np.empty_like(jf)
             idx = np.empty(j.shape, np.intp)
-            for i in rows:
+            for i in cols:
                 np.rint(np.multiply(jf, np.float32(kappa * i), out=t), out=t)
                 np.add(j, t, out=idx, casting="unsafe")
-                np.take(d[i], idx, out=self.e[i], mode="wrap")  # noqa: F821 (before the del)
+                np.take(d[i - cols.start], idx, out=self.e[i], mode="wrap")
 
-        step = -(-m // 8)
-        parallel_map(keystone_rows, [range(i, min(m, i + step)) for i in range(0, m, step)],
+        parallel_map(keystone_columns,
+                     [range(i, min(m, i + _PLAN_COLUMNS)) for i in range(0, m, _PLAN_COLUMNS)],
                      workers)
-        del d
         self._flat = self.e.reshape(-1)
 
     def _starts(self, fold: int) -> np.ndarray:

@@ -67,12 +67,12 @@ class ChirpSpectra:
     """
 
     def __init__(self, x: np.ndarray, profile: RadarProfile,
-                 oversample: int = _OVERSAMPLE) -> None:
+                 oversample: int = _OVERSAMPLE, workers: int | None = 1) -> None:
         n_c, n_s = x.shape
         self.profile = profile
         self.n_fft = n_fft = oversample * n_s
         self.n_samples = n_s
-        self._ext = centred_fft(x, n_s // 2, n_fft, wrap=_WRAP)
+        self._ext = centred_fft(x, n_s // 2, n_fft, -1 if workers is None else workers, wrap=_WRAP)
         self.bin_hz = profile.sample_rate / n_fft
         self._row_offset = np.arange(n_c) * (n_fft + _WRAP)
 

@@ -15,10 +15,15 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+def n_workers(workers: int | None) -> int:
+    """Threads that ``workers`` asks for: None is all cores, at least one."""
+    return default_workers() if workers is None else max(1, int(workers))
+
+
 def parallel_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None) -> list[R]:
     """``[fn(x) for x in items]``, on ``workers`` threads (None: all cores), in order."""
     items = list(items)
-    workers = default_workers() if workers is None else max(1, int(workers))
+    workers = n_workers(workers)
     if workers == 1 or len(items) <= 1:
         return [fn(x) for x in items]
     with ThreadPoolExecutor(min(workers, len(items))) as pool:

@@ -50,7 +50,7 @@ from radar.motion import (
     pca_components,
     polynomial_order,
 )
-from radar.parallel import parallel_map
+from radar.parallel import n_workers, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, Cue, RangeFix, ValidCue
 
@@ -323,8 +323,8 @@ def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
 
 # ---- stage 2: refinement on all the data ------------------------------------------------
 def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.ndarray,
-            profile: RadarProfile, cell: Cell,
-            fan_top: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+            profile: RadarProfile, cell: Cell, fan_top: int | None = None,
+            workers: int | None = 1) -> tuple[np.ndarray, np.ndarray]:
     """Each candidate at a few ranges and a fan of accelerations, rate scanned by a DFT.
 
     Near a hypothesis the matched filter is, to first order, a DTFT over chirps in the rate
@@ -337,7 +337,8 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     the first mode's eq. 26 box if wider), and a DFT (a zero-padded FFT's bins) covers the
     cell's rate at a quarter-bin spacing. Every candidate is first screened on its own
     ``alpha_2`` (this alone removes stage 1's straddle losses); the fan then goes to all of
-    them, or to the ``fan_top`` best of that first pass. Returns the best parameter vector of
+    them, or to the ``fan_top`` best of that first pass. Candidates are independent, so both
+    passes run on chunks of them on ``workers`` threads. Returns the best parameter vector of
     every candidate, (K, M+1), and its screen value (K,).
     """
     order = basis.order
@@ -352,9 +353,6 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     alpha = np.repeat(seed_parameters(basis, f_design, mf.model.t_mid, cand)[:, None],
                       2 * n_r + 1, axis=1)
     alpha[:, :, 0] += np.arange(-n_r, n_r + 1) * dr
-    phi, beat = mf.model.phase_and_beat(alpha[:, n_r], mf._design)  # (K, n_c)
-    spec = mf.spectra.spectrum(beat.T, taps=6, shifts=n_r)  # (n_c, K, offsets)
-    y = np.exp(-2j * np.pi * phi).astype(np.complex64)[:, None, :] * spec.transpose(1, 2, 0)
     # the fan spans the acceleration half-width, mapped onto basis function 2's scale
     t_half = profile.dwell_time / 2
     f2 = f_design[:, 2] if fan else np.zeros(n_c)
@@ -369,28 +367,45 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
         profile.rate_span)
     dec = 1 << max(0, min(int(math.log2(max(0.25 / nu_max, 1.0))), int(math.log2(n_c // 64))))
     f2b = f2.reshape(-1, dec).mean(axis=1)
-    y = y.reshape(k, 2 * n_r + 1, -1, dec).sum(axis=-1)  # (K, offsets, n_blocks)
     # the rate cell at a quarter-bin spacing: a DFT at those few frequencies (a matrix
     # product), what a 4x zero-padded FFT would give at its bins m
     pad = 4 * n_c // dec
     half = int(math.ceil((cell.rate_mps / profile.rate_span + 1 / n_c) * pad * dec))
     m = np.arange(-half, half + 1)
-    dft = np.exp(-2j * np.pi * np.outer(np.arange(y.shape[-1]), m) / pad).astype(np.complex64)
-    # every candidate on its own alpha_2 first; then the fan for all of them, or for the
-    # fan_top best of that first pass (a wander box search of the likely ones)
-    vals = (np.abs(y @ dft) ** 2).reshape(k, -1)
-    best = np.argmax(vals, axis=1)
-    value = vals[np.arange(k), best]
-    off, mi = np.unravel_index(best, (2 * n_r + 1, m.size))
-    ai = np.full(k, n_a)
+    dft = np.exp(-2j * np.pi * np.outer(np.arange(n_c // dec), m) / pad).astype(np.complex64)
+    chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b
+                   ).astype(np.complex64)
+    y = np.empty((k, 2 * n_r + 1, n_c // dec), np.complex64)  # block sums, (K, offsets, blocks)
+    value = np.empty(k)
+    off, mi, ai = (np.empty(k, np.intp) for _ in range(3))
+    ai[:] = n_a
+
+    def first(i: np.ndarray) -> None:
+        """Every candidate of ``i`` on its own alpha_2."""
+        phi, beat = mf.model.phase_and_beat(alpha[i, n_r], mf._design)  # (k', n_c)
+        spec = mf.spectra.spectrum(beat.T, taps=6, shifts=n_r)  # (n_c, k', offsets)
+        yc = np.exp(-2j * np.pi * phi).astype(np.complex64)[:, None, :] * spec.transpose(1, 2, 0)
+        y[i] = yi = yc.reshape(i.size, 2 * n_r + 1, -1, dec).sum(axis=-1)
+        vals = (np.abs(yi @ dft) ** 2).reshape(i.size, -1)
+        best = np.argmax(vals, axis=1)
+        value[i] = vals[np.arange(i.size), best]
+        off[i], mi[i] = np.unravel_index(best, (2 * n_r + 1, m.size))
+
+    def fan_out(i: np.ndarray) -> None:
+        """The candidates of ``i`` over the fan of alpha_2 offsets."""
+        z = y[i][:, :, None, :] * chirp  # (k', offsets, n_a, n_b)
+        vals = (np.abs(z @ dft) ** 2).reshape(i.size, -1)
+        best = np.argmax(vals, axis=1)
+        value[i] = vals[np.arange(i.size), best]
+        off[i], ai[i], mi[i] = np.unravel_index(best, (2 * n_r + 1, d2.size, m.size))
+
+    def chunks(i: np.ndarray) -> list[np.ndarray]:
+        return np.array_split(i, max(1, min(n_workers(workers), i.size)))
+
+    parallel_map(first, chunks(np.arange(k)), workers)
     if n_a:
         sel = np.argsort(value)[::-1][:fan_top] if fan_top else np.arange(k)
-        chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b)
-        z = y[sel][:, :, None, :] * chirp.astype(np.complex64)  # (k', offsets, n_a, n_b)
-        fan_vals = (np.abs(z @ dft) ** 2).reshape(sel.size, -1)
-        fan_best = np.argmax(fan_vals, axis=1)
-        value[sel] = fan_vals[np.arange(sel.size), fan_best]
-        off[sel], ai[sel], mi[sel] = np.unravel_index(fan_best, (2 * n_r + 1, d2.size, m.size))
+        parallel_map(fan_out, chunks(sel), workers)
     out = alpha[np.arange(k), off].copy()
     out[:, 1] += m[mi] / (pad * dec) * profile.rate_span
     if fan:
@@ -426,13 +441,14 @@ def _refine(x, profile: RadarProfile, cand: Candidates, basis: MotionBasis, nois
             settings: RangeSettings, cell: Cell) -> tuple[np.ndarray, float]:
     """Best ML fit among the candidates: screen them all, re-score the best few with the
     accurate statistic, then Nelder-Mead on the winner."""
-    spectra = ChirpSpectra(x, profile)
+    spectra = ChirpSpectra(x, profile, workers=settings.workers)
     mf = MatchedFilter(spectra, ChirpModel.for_profile(profile, basis), noise)
     steps = basis.quantisation(profile.f0, settings.coherence_min)
     steps[0] = profile.range_bin / 4  # detection coherence: the constant is set by range
     # an acceleration cell needs its fan everywhere; the PCA wander box only on the likely
     fan_top = None if cell.accel_mps2 > 0 else settings.fan_candidates
-    screened, value = _screen(mf, cand, basis, steps, profile, cell, fan_top)
+    screened, value = _screen(mf, cand, basis, steps, profile, cell, fan_top,
+                              settings.workers)
     best = screened[np.argsort(value)[::-1][:_RESCORE]]
     return mf.refine(best[int(np.argmax(mf.statistic(best)))], steps)
 

@@ -38,6 +38,30 @@ def test_fold_map_integrates_a_migrating_target_coherently(v):
 
 
 
+def test_plan_rows_are_the_keystoned_dtft_of_each_column(monkeypatch):
+    # oracle: the slow-time DTFT of column n, origin at chirp N_c / 2, evaluated directly at
+    # the keystoned index round((Q mu N_c + shift_F(n)) (1 + kappa n)) of every fine rate
+    monkeypatch.setattr(keystone, "_PLAN_COLUMNS", 7)  # task boundaries inside the columns
+    rng = np.random.default_rng(11)
+    x = (rng.standard_normal(P.cube_shape[1:]) + 1j * rng.standard_normal(P.cube_shape[1:]))
+    n_c, n_s = x.shape
+    plan = keystone.KeystonePlan(x.astype(np.complex64), P, range(-4, 3), n_cols=n_s - 5,
+                                 workers=3)
+    q, n = plan.q, np.arange(plan.n_cols)
+    kappa = P.chirp_slope * P.sample_interval / P.f0
+    c = np.arange(n_c) - n_c // 2
+    for fold in (-4, 0, 2):
+        shift = np.rint(q * n_c * fold * kappa * n / (1 + kappa * n))
+        j = q * (np.arange(n_c)[:, None] - n_c // 2) + shift  # (fine rate, column)
+        d_index = np.rint(j * (1 + kappa * n))
+        want = np.einsum("cn,kcn->kn", x[:, :plan.n_cols],
+                         np.exp(-2j * np.pi * d_index[:, None, :] * c[None, :, None]
+                                / (q * n_c)))
+        got = plan.fold_rows(fold)
+        ok = np.isclose(got, want, rtol=0, atol=1e-3 * np.sqrt(n_c))
+        assert ok.mean() > 0.999  # float32 rounding may break a tie the other way
+
+
 def test_keystone_beats_a_plain_range_doppler_map_for_fast_targets():
     x = beam(target_cube(P, 50.0, 46.0, snr_out_db=30.0, noise=False))
     plain = np.abs(scipy.fft.fft2(x)) ** 2

@@ -81,8 +81,10 @@ def test_accurate_fix_of_a_strong_target(r0, v, a, window, accel):
     if accel:
         assert fix.accel == pytest.approx(a, abs=0.2)
         assert fix.method.startswith("groups")
-    # the same cube gives the same fix
+    # the same cube gives the same fix, on any number of threads
     assert estimate_range(cube, P, cue) == fix
+    assert estimate_range(cube, P, cue, settings=RangeSettings(workers=1)) == fix
+    assert estimate_range(cube, P, cue, settings=RangeSettings(workers=3)) == fix
 
 
 def test_crlb_matches_the_spread_of_estimates():
