@@ -21,7 +21,8 @@ import numpy as np
 import scipy.fft
 
 from radar import PROFILES, Cue, RangeSettings, estimate_range, keystone
-from radar.range_estimation import Geometry
+from radar.parallel import blas_single_threaded
+from radar.range_estimation import Geometry, _beam, _keystone_candidates, keystone_folds
 from sim.cube import CubeSynthesizer, Target, amplitude_for_snr
 from sim.link_budget import coherent_gain_db
 
@@ -99,6 +100,39 @@ def main() -> None:
             args.repeat)
         print(f"{label:<66} {ratio:6.2f}  "
               f"{fix.range:.3f} m {fix.range_rate:+.3f} m/s {fix.snr_db:.1f} dB {fix.method}")
+    stages(cube, p, wide, baseline, args.repeat)
+
+
+def stages(cube, p, cue, baseline, repeat: int) -> None:
+    """Where a default acquisition dwell goes, on one thread and on all cores.
+
+    The beam, the keystone plan and stage 1 (plan, fold maps, candidates) are timed on
+    their own; the ML refinement is the whole dwell less stage 1 and the beam.
+    """
+    vc = cue.validated(p)
+    g = Geometry.of(p)
+    x = _beam(cube, p, vc, None)
+    folds = keystone_folds(p, vc.rate_window)[2]
+    print(f"\nwhere a +-50 m/s dwell goes (x FFT){'1 thread':>40} {'all cores':>10}")
+    parts = {}
+    with blas_single_threaded():  # as in estimate_range
+        for workers in (1, None):
+            parts[workers] = _stage_ratios(cube, p, cue, vc, g, x, folds, workers, baseline,
+                                           repeat)
+    names = ["beam", "keystone plan (slow-time FFTs, keystone)",
+             "fold maps and candidates", "ML screen and refinement", "whole dwell"]
+    for i, name in enumerate(names):
+        print(f"  {name:<64} {parts[1][i]:6.2f} {parts[None][i]:10.2f}")
+
+
+def _stage_ratios(cube, p, cue, vc, g, x, folds, workers, baseline, repeat) -> list[float]:
+    s = RangeSettings(workers=workers)
+    beam = paired_ratio(lambda: _beam(cube, p, vc, None), baseline, repeat)[0]
+    plan = paired_ratio(lambda: keystone.KeystonePlan(x, p, folds, workers=workers), baseline,
+                        repeat)[0]
+    stage1 = paired_ratio(lambda: _keystone_candidates(x, p, vc, g, s), baseline, repeat)[0]
+    total = paired_ratio(lambda: estimate_range(cube, p, cue, settings=s), baseline, repeat)[0]
+    return [beam, plan, stage1 - plan, total - stage1 - beam, total]
 
 
 if __name__ == "__main__":

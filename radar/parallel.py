@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
+
+from threadpoolctl import ThreadpoolController
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -28,3 +31,20 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None =
         return [fn(x) for x in items]
     with ThreadPoolExecutor(min(workers, len(items))) as pool:
         return list(pool.map(fn, items))
+
+
+@functools.cache
+def _controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def blas_single_threaded():
+    """Context in which every BLAS call runs on one thread: this package threads its own work.
+
+    A threaded BLAS (numpy's OpenBLAS) keeps its workers spinning for a while after each
+    call, on the cores that :func:`parallel_map`'s threads need next, and concurrent calls
+    into it serialise. Measured on a 2-core machine: the +-50 m/s acquisition dwell costs
+    about 8 % less on both cores with BLAS on one thread. The limit is process-wide while
+    the context is open.
+    """
+    return _controller().limit(limits=1, user_api="blas")

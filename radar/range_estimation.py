@@ -50,7 +50,7 @@ from radar.motion import (
     pca_components,
     polynomial_order,
 )
-from radar.parallel import n_workers, parallel_map
+from radar.parallel import blas_single_threaded, n_workers, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, Cue, RangeFix, ValidCue
 
@@ -277,12 +277,18 @@ class Cell:
     mode: float = 0.0
 
 
+def keystone_folds(profile: RadarProfile, rate_window) -> tuple[float, float, range]:
+    """Rates the keystone search covers (the window and two Doppler bins more) and its folds."""
+    margin = 2 * profile.doppler_bin
+    lo, hi = rate_window[0] - margin, rate_window[1] + margin
+    return lo, hi, range(int(keystone.fold_index(lo, profile)),
+                         int(keystone.fold_index(hi, profile)) + 1)
+
+
 def _keystone_candidates(x, profile: RadarProfile, vc: ValidCue, g: Geometry,
                          settings: RangeSettings) -> tuple[Candidates, int]:
     n_c, n_s = x.shape
-    margin = 2 * profile.doppler_bin
-    lo, hi = vc.rate_window[0] - margin, vc.rate_window[1] + margin
-    folds = range(int(keystone.fold_index(lo, profile)), int(keystone.fold_index(hi, profile)) + 1)
+    lo, hi, folds = keystone_folds(profile, vc.rate_window)
     n_range_full = n_s * (vc.range_window[1] - vc.range_window[0]) / profile.max_range
     cells = len(folds) * n_c * max(n_range_full, 1.0)
     fraction = min(1.0, max(settings.min_fraction, settings.search_cells / cells))
@@ -337,8 +343,8 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     the first mode's eq. 26 box if wider), and a DFT (a zero-padded FFT's bins) covers the
     cell's rate at a quarter-bin spacing. Every candidate is first screened on its own
     ``alpha_2`` (this alone removes stage 1's straddle losses); the fan then goes to all of
-    them, or to the ``fan_top`` best of that first pass. Candidates are independent, so both
-    passes run on chunks of them on ``workers`` threads. Returns the best parameter vector of
+    them, or to the ``fan_top`` best of that first pass. The per-chirp work runs on
+    ``workers`` threads over chunks of candidates. Returns the best parameter vector of
     every candidate, (K, M+1), and its screen value (K,).
     """
     order = basis.order
@@ -373,39 +379,32 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     half = int(math.ceil((cell.rate_mps / profile.rate_span + 1 / n_c) * pad * dec))
     m = np.arange(-half, half + 1)
     dft = np.exp(-2j * np.pi * np.outer(np.arange(n_c // dec), m) / pad).astype(np.complex64)
-    chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b
-                   ).astype(np.complex64)
-    y = np.empty((k, 2 * n_r + 1, n_c // dec), np.complex64)  # block sums, (K, offsets, blocks)
-    value = np.empty(k)
-    off, mi, ai = (np.empty(k, np.intp) for _ in range(3))
-    ai[:] = n_a
+    # per-chirp products, block-summed, on threads over chunks of candidates; the matrix
+    # products stay on this thread (concurrent calls into a threaded BLAS serialise)
+    phi, beat = mf.model.phase_and_beat(alpha[:, n_r], mf._design)  # (K, n_c)
+    y = np.empty((k, 2 * n_r + 1, n_c // dec), np.complex64)  # (K, offsets, blocks)
 
-    def first(i: np.ndarray) -> None:
-        """Every candidate of ``i`` on its own alpha_2."""
-        phi, beat = mf.model.phase_and_beat(alpha[i, n_r], mf._design)  # (k', n_c)
-        spec = mf.spectra.spectrum(beat.T, taps=6, shifts=n_r)  # (n_c, k', offsets)
-        yc = np.exp(-2j * np.pi * phi).astype(np.complex64)[:, None, :] * spec.transpose(1, 2, 0)
-        y[i] = yi = yc.reshape(i.size, 2 * n_r + 1, -1, dec).sum(axis=-1)
-        vals = (np.abs(yi @ dft) ** 2).reshape(i.size, -1)
-        best = np.argmax(vals, axis=1)
-        value[i] = vals[np.arange(i.size), best]
-        off[i], mi[i] = np.unravel_index(best, (2 * n_r + 1, m.size))
+    def block_sums(i: np.ndarray) -> None:
+        spec = mf.spectra.spectrum(beat[i].T, taps=6, shifts=n_r)  # (n_c, k', offsets)
+        rot = np.exp(-2j * np.pi * phi[i]).astype(np.complex64)
+        y[i] = (rot[:, None, :] * spec.transpose(1, 2, 0)).reshape(
+            i.size, 2 * n_r + 1, -1, dec).sum(axis=-1)
 
-    def fan_out(i: np.ndarray) -> None:
-        """The candidates of ``i`` over the fan of alpha_2 offsets."""
-        z = y[i][:, :, None, :] * chirp  # (k', offsets, n_a, n_b)
-        vals = (np.abs(z @ dft) ** 2).reshape(i.size, -1)
-        best = np.argmax(vals, axis=1)
-        value[i] = vals[np.arange(i.size), best]
-        off[i], ai[i], mi[i] = np.unravel_index(best, (2 * n_r + 1, d2.size, m.size))
-
-    def chunks(i: np.ndarray) -> list[np.ndarray]:
-        return np.array_split(i, max(1, min(n_workers(workers), i.size)))
-
-    parallel_map(first, chunks(np.arange(k)), workers)
+    parallel_map(block_sums, np.array_split(np.arange(k), max(1, min(n_workers(workers), k))),
+                 workers)
+    vals = (np.abs(y @ dft) ** 2).reshape(k, -1)
+    best = np.argmax(vals, axis=1)
+    value = vals[np.arange(k), best]
+    off, mi = np.unravel_index(best, (2 * n_r + 1, m.size))
+    ai = np.full(k, n_a)
     if n_a:
         sel = np.argsort(value)[::-1][:fan_top] if fan_top else np.arange(k)
-        parallel_map(fan_out, chunks(sel), workers)
+        chirp = np.exp(-2j * np.pi * (2 * profile.f0 / SPEED_OF_LIGHT) * d2[:, None] * f2b)
+        z = y[sel][:, :, None, :] * chirp.astype(np.complex64)  # (k', offsets, n_a, n_b)
+        fan_vals = (np.abs(z @ dft) ** 2).reshape(sel.size, -1)
+        fan_best = np.argmax(fan_vals, axis=1)
+        value[sel] = fan_vals[np.arange(sel.size), fan_best]
+        off[sel], ai[sel], mi[sel] = np.unravel_index(fan_best, (2 * n_r + 1, d2.size, m.size))
     out = alpha[np.arange(k), off].copy()
     out[:, 1] += m[mi] / (pad * dec) * profile.rate_span
     if fan:
@@ -469,6 +468,12 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
         raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
     settings = settings or RangeSettings()
     vc = cue.validated(profile)
+    with blas_single_threaded():
+        return _estimate(cube, profile, vc, calibration, method, settings)
+
+
+def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
+              method: str, settings: RangeSettings) -> RangeFix:
     x = _beam(cube, profile, vc, calibration)
     noise = noise_floor(x)
     g = Geometry.of(profile)
