@@ -106,8 +106,10 @@ def main() -> None:
 def stages(cube, p, cue, baseline, repeat: int) -> None:
     """Where a default acquisition dwell goes, on one thread and on all cores.
 
-    The beam, the keystone plan and stage 1 (plan, fold maps, candidates) are timed on
-    their own; the ML refinement is the whole dwell less stage 1 and the beam.
+    The beam, the keystone plan, stage 1 (plan, fold maps and candidates) and the whole
+    dwell are timed on their own, each paired with the baseline; the ML screen and
+    refinement is about the whole less stage 1 and the beam (a difference of two noisy
+    minima, so it is not printed as if measured).
     """
     vc = cue.validated(p)
     g = Geometry.of(p)
@@ -120,7 +122,7 @@ def stages(cube, p, cue, baseline, repeat: int) -> None:
             parts[workers] = _stage_ratios(cube, p, cue, vc, g, x, folds, workers, baseline,
                                            repeat)
     names = ["beam", "keystone plan (slow-time FFTs, keystone)",
-             "fold maps and candidates", "ML screen and refinement", "whole dwell"]
+             "stage 1 (the plan, fold maps, candidates)", "whole dwell (stage 1, screen, ML)"]
     for i, name in enumerate(names):
         print(f"  {name:<64} {parts[1][i]:6.2f} {parts[None][i]:10.2f}")
 
@@ -132,7 +134,7 @@ def _stage_ratios(cube, p, cue, vc, g, x, folds, workers, baseline, repeat) -> l
                         repeat)[0]
     stage1 = paired_ratio(lambda: _keystone_candidates(x, p, vc, g, s), baseline, repeat)[0]
     total = paired_ratio(lambda: estimate_range(cube, p, cue, settings=s), baseline, repeat)[0]
-    return [beam, plan, stage1 - plan, total - stage1 - beam, total]
+    return [beam, plan, stage1, total]
 
 
 if __name__ == "__main__":
