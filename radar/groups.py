@@ -27,7 +27,7 @@ import numpy as np
 import scipy.fft
 from numpy.lib.stride_tricks import as_strided
 
-from radar.parallel import parallel_map
+from radar.parallel import n_workers, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 
 
@@ -125,8 +125,10 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     doppler_shift = profile.f0 / profile.chirp_slope  # beat-frequency range per m/s
     half_t = profile.dwell_time / 2
     v_abs = max(abs(rate_window[0]), abs(rate_window[1])) + accel_max * half_t
-    pad = int(math.ceil((rate_max * half_t + accel_max * half_t**2 / 2
-                         + v_abs * doppler_shift) / dr)) + 2
+    # range padding for the widest track: the rate grids overhang the window by up to
+    # 1.5 dv (a grid step and the fine level's half step); 2 dv is kept
+    pad = int(math.ceil(((rate_max + 2 * dv) * half_t + accel_max * half_t**2 / 2
+                         + (v_abs + 2 * dv) * doppler_shift) / dr)) + 2
     r_axis = np.arange(n_s) * dr
     inside = (r_axis >= range_window[0] - dr) & (r_axis <= range_window[1] + dr)
 
@@ -163,19 +165,34 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     v1, a1, r1 = (np.concatenate(c) for c in zip(*parallel_map(one_accel, accels, workers),
                                                  strict=True))
     # fine level: half steps in rate and acceleration and a bin either side in range (a
-    # coarse cell can straddle), on the eq. 8 spectra
-    off_v, off_a, off_r = np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5], [-1, 0, 1],
-                                      indexing="ij")
-    v2 = v1[:, None] + off_v.ravel() * dv
-    a2 = np.clip(a1[:, None] + off_a.ravel() * da, -accel_max, accel_max)
-    r2 = r1[:, None] + off_r.ravel()
-    l_g, shift = track(v2, a2, n_fine)  # (K, 27, G)
-    r_idx = r2[:, :, None] + shift - pad
-    ok = (r_idx >= 0) & (r_idx < n_s)
-    vals = np.where(ok, fine[np.arange(g), l_g, np.clip(r_idx, 0, n_s - 1)], 0.0).sum(-1)
+    # coarse cell can straddle), on the eq. 8 spectra, padded in range like the coarse ones
+    # (a track off the spectrum reads zeros); the track is the same for the range offsets
+    off_v, off_a = (o.ravel() for o in np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5],
+                                                    indexing="ij"))
+    off_r = np.array([-1, 0, 1])
+    v2 = v1[:, None] + off_v * dv  # (K, 9)
+    a2 = np.clip(a1[:, None] + off_a * da, -accel_max, accel_max)
+    fine_flat = np.zeros((g, n_fine, width), np.float32)
+    fine_flat[:, :, pad:pad + n_s] = fine
+    fine_flat = fine_flat.reshape(-1)
+    del fine
+    vals = np.empty((v2.shape[0], off_v.size, off_r.size), np.float32)
+
+    def rescore(i: np.ndarray) -> None:
+        l_g, shift = track(v2[i], a2[i], n_fine)  # (k', 9, G)
+        # inside the padded rows: r1 + off_r is in [-1, n_s], shift in [2, 2 pad - 2]
+        pos = shift[:, :, None, :] + (r1[i, None, None, None] + off_r[:, None])  # (k', 9, 3, G)
+        pos += ((np.arange(g) * n_fine + l_g) * width)[:, :, None, :]
+        vals[i] = fine_flat[pos].sum(-1)
+
+    parallel_map(rescore, np.array_split(np.arange(v2.shape[0]),
+                                         max(1, min(n_workers(workers), v2.shape[0]))),
+                 workers)
+    vals = vals.reshape(v2.shape[0], -1)  # (K, 27): rate, acceleration, range offset
     best = np.argmax(vals, axis=1)
     k = np.arange(v2.shape[0])
-    out = (np.clip(r2[k, best], 0, n_s - 1) * dr, v2[k, best], a2[k, best],
+    bv, br = np.divmod(best, off_r.size)
+    out = (np.clip(r1 + off_r[br], 0, n_s - 1) * dr, v2[k, bv], a2[k, bv],
            vals[k, best].astype(float))
     top = np.argsort(out[3])[::-1][: n_best * accels.size]
     return tuple(c[top] for c in out), n, g
