@@ -86,6 +86,8 @@ def main() -> None:
         ("001 Fig. 3 window +-5.8 m/s, 1 thread", Cue(0.0, 0.0, rate_window=(-5.8, 5.8)), one),
         ("accelerating, +-2.9 m/s, |a| <= 2.8, 1 thread",
          Cue(0.0, 0.0, rate_window=(-2.9, 2.9), accel_max=2.8), one),
+        ("accelerating, +-2.9 m/s, |a| <= 2.8, all cores",
+         Cue(0.0, 0.0, rate_window=(-2.9, 2.9), accel_max=2.8), None),
         ("track-cued: 170-190 m, 28-32 m/s, 1 thread",
          Cue(0.0, 0.0, range_window=(170, 190), rate_window=(28, 32)), one),
         ("track-cued: 178-182 m, 29.5-30.5 m/s, 1 thread",
