@@ -27,7 +27,7 @@ import numpy as np
 import scipy.fft
 from numpy.lib.stride_tricks import as_strided
 
-from radar.parallel import n_workers, parallel_map
+from radar.parallel import index_chunks, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 
 
@@ -185,9 +185,7 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
         pos += ((np.arange(g) * n_fine + l_g) * width)[:, :, None, :]
         vals[i] = fine_flat[pos].sum(-1)
 
-    parallel_map(rescore, np.array_split(np.arange(v2.shape[0]),
-                                         max(1, min(n_workers(workers), v2.shape[0]))),
-                 workers)
+    parallel_map(rescore, index_chunks(v2.shape[0], workers), workers)
     vals = vals.reshape(v2.shape[0], -1)  # (K, 27): rate, acceleration, range offset
     best = np.argmax(vals, axis=1)
     k = np.arange(v2.shape[0])

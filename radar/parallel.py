@@ -8,6 +8,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
+import numpy as np
 from threadpoolctl import ThreadpoolController
 
 T = TypeVar("T")
@@ -21,6 +22,11 @@ def default_workers() -> int:
 def n_workers(workers: int | None) -> int:
     """Threads that ``workers`` asks for: None is all cores, at least one."""
     return default_workers() if workers is None else max(1, int(workers))
+
+
+def index_chunks(n: int, workers: int | None) -> list[np.ndarray]:
+    """``arange(n)`` split into one chunk per thread, for :func:`parallel_map`."""
+    return np.array_split(np.arange(n), max(1, min(n_workers(workers), n)))
 
 
 def parallel_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None) -> list[R]:

@@ -50,7 +50,7 @@ from radar.motion import (
     pca_components,
     polynomial_order,
 )
-from radar.parallel import blas_single_threaded, n_workers, parallel_map
+from radar.parallel import blas_single_threaded, index_chunks, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, Cue, RangeFix, ValidCue
 
@@ -390,8 +390,7 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
         y[i] = (rot[:, None, :] * spec.transpose(1, 2, 0)).reshape(
             i.size, 2 * n_r + 1, -1, dec).sum(axis=-1)
 
-    parallel_map(block_sums, np.array_split(np.arange(k), max(1, min(n_workers(workers), k))),
-                 workers)
+    parallel_map(block_sums, index_chunks(k, workers), workers)
     vals = (np.abs(y @ dft) ** 2).reshape(k, -1)
     best = np.argmax(vals, axis=1)
     value = vals[np.arange(k), best]
