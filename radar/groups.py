@@ -27,7 +27,7 @@ import numpy as np
 import scipy.fft
 from numpy.lib.stride_tricks import as_strided
 
-from radar.parallel import index_chunks, parallel_map
+from radar.parallel import index_chunks, n_workers, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 
 
@@ -105,7 +105,7 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
         x = x * ramp.astype(np.complex64)
     rate_max = 0.5 * (rate_window[1] - rate_window[0]) + accel_max * profile.dwell_time / 2
     n = group_length(profile, accel_max, rate_max)
-    spec = scipy.fft.fft(x, axis=-1, workers=workers or -1)  # range spectra (chirp, bin)
+    spec = scipy.fft.fft(x, axis=-1, workers=n_workers(workers))  # range spectra (chirp, bin)
     # eq. 8 asks for L >= 2 (N - 1) hypotheses; L = 2N also makes the even bins the plain
     # N-point group FFT, which the coarse level uses
     fine = group_spectra(spec, n, 2 * n)  # (G, 2N, n_s)

@@ -86,14 +86,14 @@ class KeystonePlan:
         self._wq = wq = -(-(hi - lo + q) // q)
         j = lo + np.arange(q)[:, None] + q * np.arange(wq)[None, :]
         self.e = np.empty((m, q, wq), np.complex64)
+        # round(j (1 + kappa n)) = j + round(j kappa n) for integer j; the product is below
+        # 100 here, so float32 rounds it right but at exact ties
+        jf = j.astype(np.float32)
 
         def keystone_columns(cols: range) -> None:
-            # oversampled slow-time spectra of these columns, time origin at chirp n_c // 2,
-            # then their keystone. round(j (1 + kappa n)) = j + round(j kappa n)
-            # for integer j; the product is below 100 here, so float32 rounds it right
-            # but at exact ties
+            # oversampled slow-time spectra of these columns (time origin at chirp n_c // 2),
+            # then their keystone
             d = centred_fft(x[:, cols.start:cols.stop].T, n_c // 2, qn)
-            jf = j.astype(np.float32)
             t = np.empty_like(jf)
             idx = np.empty(j.shape, np.intp)
             for i in cols:

@@ -379,8 +379,8 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     half = int(math.ceil((cell.rate_mps / profile.rate_span + 1 / n_c) * pad * dec))
     m = np.arange(-half, half + 1)
     dft = np.exp(-2j * np.pi * np.outer(np.arange(n_c // dec), m) / pad).astype(np.complex64)
-    # per-chirp products, block-summed, on threads over chunks of candidates; the matrix
-    # products stay on this thread (concurrent calls into a threaded BLAS serialise)
+    # per-chirp products, block-summed, on threads over chunks of candidates; then one
+    # matrix product for all of them
     phi, beat = mf.model.phase_and_beat(alpha[:, n_r], mf._design)  # (K, n_c)
     y = np.empty((k, 2 * n_r + 1, n_c // dec), np.complex64)  # (K, offsets, blocks)
 
