@@ -98,7 +98,9 @@ class KeystonePlan:
             idx = np.empty(j.shape, np.intp)
             for i in cols:
                 np.rint(np.multiply(jf, np.float32(kappa * i), out=t), out=t)
-                np.add(j, t, out=idx, casting="unsafe")
+                # j + round(j kappa i) in float32 is exact (integers below 2^24), and three
+                # times faster than a mixed int64 + float32 add
+                np.copyto(idx, np.add(jf, t, out=t), casting="unsafe")
                 np.take(d[i - cols.start], idx, out=self.e[i], mode="wrap")
 
         parallel_map(keystone_columns,

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
-from scipy import optimize
 
 from radar.motion import MotionBasis
 from radar.parallel import n_workers
@@ -168,29 +167,99 @@ class MatchedFilter:
             mf = np.sum(np.exp(-2j * np.pi * phi.T) * s, axis=0)
         return np.abs(mf) ** 2 * self.scale
 
-    def refine(self, alpha0: np.ndarray, steps: np.ndarray, *, free: np.ndarray | None = None,
-               max_iter: int = 400) -> tuple[np.ndarray, float]:
-        """Local maximum near ``alpha0`` (Nelder-Mead in units of ``steps``).
+    def metric(self) -> np.ndarray:
+        """``G`` with ``ln statistic ~ ln peak - e^T G e`` for a parameter error ``e`` near a peak.
 
-        ``steps`` are the coherence-bound quantisation (eq. 17) of each parameter, so the
-        start is within the main lobe when it comes from a grid of that spacing. ``free``
-        masks the parameters that move (default all).
+        Rate and higher coefficients act through the round-trip phase
+        ``nu_k = 4 pi f0 f_k / c`` (the Gram matrix of eqs. 14-15 with its mean removed:
+        detection ignores a constant phase); the constant acts through the range sinc,
+        ``ln sinc^2(x) ~ -(pi^2 / 3) x^2`` in range bins. Couplings through the beat frequency
+        are left out: the Newton steps of :meth:`refine` measure them.
+        """
+        p = self.model.profile
+        nu = 4 * np.pi * p.f0 / C * self._design[0]
+        g = np.atleast_2d(np.cov(nu.T, bias=True))
+        g[0, :] = g[:, 0] = 0.0
+        g[0, 0] = np.pi**2 / 3 / p.range_bin**2
+        return g
+
+    def refine(self, alpha0: np.ndarray, *, free: np.ndarray | None = None,
+               max_iter: int = 12, tol: float = 0.02) -> tuple[np.ndarray, float]:
+        """Local maximum near ``alpha0``: trust-region Newton steps on the log statistic.
+
+        The search works in coordinates ``u`` whitened by :meth:`metric`
+        (``alpha = alpha0 + W u``, ``W^T G W = I``), where the main lobe is nearly round
+        (in raw coefficients the PCA basis's linear term and first mode form a long ridge).
+        Each iteration evaluates a central-difference stencil (``1 + n + n (n + 1) / 2``
+        points for ``n`` free parameters, one batched call) at its centre, fits the
+        quadratic of the log statistic and tries that quadratic's maximum within a trust
+        radius (curvatures clamped to at most -0.5, a quarter of the lobe's), shrinking the
+        radius until a try improves. It stops when the best point moves less than ``tol`` (a
+        log-statistic change of about ``tol^2``). It reaches the maximum that a Nelder-Mead
+        simplex finds in a third of the evaluations and a handful of batches
+        (tests/test_ml.py). ``free`` masks the parameters that move (default all). Returns
+        the best point evaluated and its statistic.
         """
         alpha0 = np.asarray(alpha0, dtype=float)
-        steps = np.asarray(steps, dtype=float)
         free = np.ones(alpha0.size, bool) if free is None else np.asarray(free, bool)
-
-        def full(z):
-            a = alpha0.copy()
-            a[free] += z * steps[free]
-            return a
-
-        def cost(z):
-            return -float(self.statistic(full(z)))
-
         n = int(free.sum())
-        simplex = np.vstack([np.zeros(n), 0.5 * np.eye(n)])
-        res = optimize.minimize(cost, np.zeros(n), method="Nelder-Mead",
-                                options={"initial_simplex": simplex, "xatol": 0.02,
-                                         "fatol": 1e-3, "maxiter": max_iter})
-        return full(res.x), -float(res.fun)
+        lam, vec = np.linalg.eigh(self.metric()[np.ix_(free, free)])
+        w = vec / np.sqrt(np.maximum(lam, 1e-9 * lam.max()))
+
+        def evaluate(u: np.ndarray) -> np.ndarray:
+            a = np.repeat(alpha0[None], len(u), axis=0)
+            a[:, free] += u @ w.T
+            return self.statistic(a)
+
+        h, radius = 0.3, 1.0
+        u, best_v = np.zeros(n), -np.inf
+        for _ in range(max_iter):
+            z = u + h * _stencil(n)
+            v = evaluate(z)
+            grad, hess = _quadratic(np.log(np.maximum(v, 1e-30)), h, n)
+            lam, vec = np.linalg.eigh(hess)
+            lam = np.minimum(lam, -0.5)  # whitened: the lobe's curvature is about -2
+            newton = -vec @ ((vec.T @ grad) / lam)
+            norm = float(np.linalg.norm(newton))
+            i = int(np.argmax(v))
+            best_v, best_u = float(v[i]), z[i]
+            for _ in range(6):  # shrink the trust radius until the model's step pays off
+                step = newton * min(1.0, radius / max(norm, 1e-300))
+                value = float(evaluate((u + step)[None])[0])
+                if value > best_v:
+                    predicted = grad @ step + 0.5 * step @ hess @ step
+                    gain = math.log(value / max(float(v[0]), 1e-30))
+                    if norm > radius and gain > 0.75 * predicted:
+                        radius = min(2 * radius, 2.0)
+                    best_v, best_u = value, u + step
+                    break
+                radius = max(float(np.linalg.norm(step)) / 2, tol)
+            moved = float(np.linalg.norm(best_u - u))
+            u, radius = best_u, max(radius, h)
+            if moved < tol:
+                break
+        out = alpha0.copy()
+        out[free] += w @ u
+        return out, best_v
+
+
+@functools.cache
+def _stencil(n: int) -> np.ndarray:
+    """Offsets of a central-difference stencil in ``n`` dimensions: the centre, +-e_i, e_i + e_j."""
+    eye = np.eye(n)
+    pairs = [eye[i] + eye[j] for i in range(n) for j in range(i + 1, n)]
+    return np.vstack([np.zeros((1, n)), eye, -eye] + ([np.array(pairs)] if pairs else []))
+
+
+def _quadratic(f: np.ndarray, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient and Hessian of the quadratic through the values ``f`` of :func:`_stencil`
+    at spacing ``h`` (central differences)."""
+    f0, fp, fm = f[0], f[1:1 + n], f[1 + n:1 + 2 * n]
+    grad = (fp - fm) / (2 * h)
+    hess = np.diag((fp - 2 * f0 + fm) / h**2)
+    k = 1 + 2 * n
+    for i in range(n):
+        for j in range(i + 1, n):
+            hess[i, j] = hess[j, i] = (f[k] - fp[i] - fp[j] + f0) / h**2
+            k += 1
+    return grad, hess

@@ -438,7 +438,7 @@ _RESCORE = 8
 def _refine(x, profile: RadarProfile, cand: Candidates, basis: MotionBasis, noise: float,
             settings: RangeSettings, cell: Cell) -> tuple[np.ndarray, float]:
     """Best ML fit among the candidates: screen them all, re-score the best few with the
-    accurate statistic, then Nelder-Mead on the winner."""
+    accurate statistic, then climb to the winner's local maximum."""
     spectra = ChirpSpectra(x, profile, workers=settings.workers)
     mf = MatchedFilter(spectra, ChirpModel.for_profile(profile, basis), noise)
     steps = basis.quantisation(profile.f0, settings.coherence_min)
@@ -448,7 +448,7 @@ def _refine(x, profile: RadarProfile, cand: Candidates, basis: MotionBasis, nois
     screened, value = _screen(mf, cand, basis, steps, profile, cell, fan_top,
                               settings.workers)
     best = screened[np.argsort(value)[::-1][:_RESCORE]]
-    return mf.refine(best[int(np.argmax(mf.statistic(best)))], steps)
+    return mf.refine(best[int(np.argmax(mf.statistic(best)))])
 
 
 def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 from radar_fixtures import FULL77, SMALL77, clairvoyant_db, target_cube
+from scipy import optimize
 
 from radar.beamform import beam_weights, beamform
 from radar.ml import ChirpModel, ChirpSpectra, MatchedFilter, lagrange_weights
@@ -100,6 +101,33 @@ def test_refine_climbs_from_a_quantised_start():
     steps = basis.quantisation(p.f0)
     steps[0] = p.range_bin / 4
     start = np.array([40.0 + 0.7 * steps[0], 12.3 - 0.8 * steps[1]])
-    alpha, stat = mf.refine(start, steps)
+    alpha, stat = mf.refine(start)
     assert stat > 10 ** 2.9
     assert abs(alpha[0] - 40.0) < 0.01 and abs(alpha[1] - 12.3) < steps[1] / 4
+
+
+@pytest.mark.parametrize("kind,order,v", [("pca-ncv", 3, 31.0), ("poly", 2, -12.0),
+                                          ("poly", 1, 44.0)])
+def test_refine_reaches_the_nelder_mead_maximum(kind, order, v):
+    """Oracle: scipy's Nelder-Mead (the refinement used before) from the same start, on a
+    noisy target at the UAM demand's SNR, 0.8 quantisation steps off in range and rate."""
+    p = FULL77
+    g = Geometry.of(p)
+    cube = target_cube(p, 140.0, v, 0.0, snr_out_db=17.0, seed=11)
+    x = beamform(cube, beam_weights(p, np.array([1.0, 0, 0])))
+    basis = MotionBasis(kind, order, g.t_ref, g.duration)
+    mf = MatchedFilter(ChirpSpectra(x, p), ChirpModel.for_profile(p, basis), 1.0)
+    steps = basis.quantisation(p.f0)
+    steps[0] = p.range_bin / 4
+    start = np.zeros(order + 1)
+    start[:2] = 140.0 + 0.8 * steps[0], v - 0.8 * steps[1]
+    res = optimize.minimize(lambda z: -float(mf.statistic(start + z * steps)),
+                            np.zeros(order + 1), method="Nelder-Mead",
+                            options={"initial_simplex": np.vstack(
+                                [np.zeros(order + 1), 0.5 * np.eye(order + 1)]),
+                                "xatol": 0.02, "fatol": 1e-3, "maxiter": 400})
+    alpha, stat = mf.refine(start)
+    assert stat == pytest.approx(float(mf.statistic(alpha)))
+    assert stat >= -res.fun * (1 - 2e-4)
+    nm = start + res.x * steps
+    assert abs(alpha[0] - nm[0]) < 2e-3 and abs(alpha[1] - nm[1]) < 2e-3
