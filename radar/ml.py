@@ -217,9 +217,9 @@ class MatchedFilter:
             z = u + h * _stencil(n)
             v = evaluate(z)
             grad, hess = _quadratic(np.log(np.maximum(v, 1e-30)), h, n)
-            lam, vec = np.linalg.eigh(hess)
-            lam = np.minimum(lam, -0.5)  # whitened: the lobe's curvature is about -2
-            newton = -vec @ ((vec.T @ grad) / lam)
+            curv, axes = np.linalg.eigh(hess)
+            curv = np.minimum(curv, -0.5)  # whitened: the lobe's curvature is about -2
+            newton = -axes @ ((axes.T @ grad) / curv)
             norm = float(np.linalg.norm(newton))
             i = int(np.argmax(v))
             best_v, best_u = float(v[i]), z[i]
