@@ -196,9 +196,10 @@ class MatchedFilter:
         radius (curvatures clamped to at most -0.5, a quarter of the lobe's), shrinking the
         radius until a try improves. It stops when the best point moves less than ``tol`` (a
         log-statistic change of about ``tol^2``). It reaches the maximum that a Nelder-Mead
-        simplex finds in a third of the evaluations and a handful of batches
-        (tests/test_ml.py). ``free`` masks the parameters that move (default all). Returns
-        the best point evaluated and its statistic.
+        simplex finds (tests/test_ml.py) in six calls and a third (PCA basis, 48 against
+        152) to a half (polynomial, 21-33 against 39-54) of the evaluations. ``free``
+        masks the parameters that move (default all). Returns the best point evaluated and
+        its statistic.
         """
         alpha0 = np.asarray(alpha0, dtype=float)
         free = np.ones(alpha0.size, bool) if free is None else np.asarray(free, bool)
