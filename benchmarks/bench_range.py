@@ -115,7 +115,7 @@ def stages(cube, p, cue, baseline, repeat: int) -> None:
     """
     vc = cue.validated(p)
     g = Geometry.of(p)
-    x = _beam(cube, p, vc, None)
+    x = _beam(cube, p, vc, None, 1)
     folds = keystone_folds(p, vc.rate_window)[2]
     print(f"\nwhere a +-50 m/s dwell goes (x FFT){'1 thread':>40} {'all cores':>10}")
     parts = {}
@@ -131,7 +131,7 @@ def stages(cube, p, cue, baseline, repeat: int) -> None:
 
 def _stage_ratios(cube, p, cue, vc, g, x, folds, workers, baseline, repeat) -> list[float]:
     s = RangeSettings(workers=workers)
-    beam = paired_ratio(lambda: _beam(cube, p, vc, None), baseline, repeat)[0]
+    beam = paired_ratio(lambda: _beam(cube, p, vc, None, workers), baseline, repeat)[0]
     plan = paired_ratio(lambda: keystone.KeystonePlan(x, p, folds, workers=workers), baseline,
                         repeat)[0]
     stage1 = paired_ratio(lambda: _keystone_candidates(x, p, vc, g, s), baseline, repeat)[0]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from radar.parallel import n_workers, parallel_map
 from radar.profile import RadarProfile
 from radar.types import Calibration
 
@@ -43,8 +44,18 @@ def beam_weights(profile: RadarProfile, u: np.ndarray,
     return np.conj(a) / np.sqrt(np.sum(np.abs(a) ** 2))
 
 
-def beamform(cube: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """``x[c, s] = sum_k w_k cube[k, c, s]``: axis 0 of ``cube`` is the receiver."""
+def beamform(cube: np.ndarray, weights: np.ndarray, workers: int | None = 1) -> np.ndarray:
+    """``x[c, s] = sum_k w_k cube[k, c, s]``: axis 0 of ``cube`` is the receiver.
+
+    ``workers`` threads (None: all cores) each combine a block of chirps.
+    """
     n_rx = cube.shape[0]
     flat = cube.reshape(n_rx, -1)
-    return (weights.astype(np.complex64) @ flat).reshape(cube.shape[1:])
+    w = weights.astype(np.complex64)
+    x = np.empty(flat.shape[1], np.complex64)
+    blocks = np.array_split(np.arange(cube.shape[1]) * cube.shape[2],
+                            min(n_workers(workers), cube.shape[1]))
+    bounds = [(int(b[0]), int(b[-1]) + cube.shape[2]) for b in blocks]
+    parallel_map(lambda ab: np.matmul(w, flat[:, ab[0]:ab[1]], out=x[ab[0]:ab[1]]), bounds,
+                 workers)
+    return x.reshape(cube.shape[1:])

@@ -31,7 +31,6 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from radar.motion import MotionBasis
-from radar.parallel import n_workers
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.spectral import centred_fft
 
@@ -72,7 +71,7 @@ class ChirpSpectra:
         self.profile = profile
         self.n_fft = n_fft = oversample * n_s
         self.n_samples = n_s
-        self._ext = centred_fft(x, n_s // 2, n_fft, n_workers(workers), wrap=_WRAP)
+        self._ext = centred_fft(x, n_s // 2, n_fft, workers, wrap=_WRAP)
         self.bin_hz = profile.sample_rate / n_fft
         self._row_offset = np.arange(n_c) * (n_fft + _WRAP)
 

@@ -30,13 +30,22 @@ def index_chunks(n: int, workers: int | None) -> list[np.ndarray]:
 
 
 def parallel_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None) -> list[R]:
-    """``[fn(x) for x in items]``, on ``workers`` threads (None: all cores), in order."""
+    """``[fn(x) for x in items]``, on ``workers`` threads (None: all cores), in order.
+
+    The threads run under the caller's numpy error state (``np.errstate`` is per thread).
+    """
     items = list(items)
     workers = n_workers(workers)
     if workers == 1 or len(items) <= 1:
         return [fn(x) for x in items]
+    err = np.geterr()
+
+    def call(x: T) -> R:
+        with np.errstate(**err):
+            return fn(x)
+
     with ThreadPoolExecutor(min(workers, len(items))) as pool:
-        return list(pool.map(fn, items))
+        return list(pool.map(call, items))
 
 
 @functools.cache

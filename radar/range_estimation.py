@@ -130,9 +130,10 @@ def check_cube(cube, profile: RadarProfile) -> None:
                          f"{profile.cube_shape}")
 
 
-def _beam(cube, profile, vc: ValidCue, calibration: Calibration | None) -> np.ndarray:
+def _beam(cube, profile, vc: ValidCue, calibration: Calibration | None,
+          workers: int | None) -> np.ndarray:
     with np.errstate(invalid="ignore", over="ignore"):
-        x = beamform(cube, beam_weights(profile, vc.u, calibration, vc.nulls))
+        x = beamform(cube, beam_weights(profile, vc.u, calibration, vc.nulls), workers)
         total = x.sum()
     if not np.isfinite(total):
         raise ValueError("cube contains non-finite values (NaN or Inf)")
@@ -381,12 +382,12 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     dft = np.exp(-2j * np.pi * np.outer(np.arange(n_c // dec), m) / pad).astype(np.complex64)
     # per-chirp products, block-summed, on threads over chunks of candidates; then one
     # matrix product for all of them
-    phi, beat = mf.model.phase_and_beat(alpha[:, n_r], mf._design)  # (K, n_c)
     y = np.empty((k, 2 * n_r + 1, n_c // dec), np.complex64)  # (K, offsets, blocks)
 
     def block_sums(i: np.ndarray) -> None:
-        spec = mf.spectra.spectrum(beat[i].T, taps=6, shifts=n_r)  # (n_c, k', offsets)
-        rot = np.exp(-2j * np.pi * phi[i]).astype(np.complex64)
+        phi, beat = mf.model.phase_and_beat(alpha[i, n_r], mf._design)  # (k', n_c)
+        spec = mf.spectra.spectrum(beat.T, taps=6, shifts=n_r)  # (n_c, k', offsets)
+        rot = np.exp(-2j * np.pi * phi).astype(np.complex64)
         y[i] = (rot[:, None, :] * spec.transpose(1, 2, 0)).reshape(
             i.size, 2 * n_r + 1, -1, dec).sum(axis=-1)
 
@@ -425,10 +426,11 @@ def seed_parameters(basis: MotionBasis, f_design: np.ndarray, t: np.ndarray,
         if basis.order >= 2:
             alpha[:, 2] = cand.accel_mps2 / 2
         return alpha
+    # the projection is linear in (r, v, a): project the three monomials once
     s = t - basis.t_ref
-    traj = cand.range_m[:, None] + cand.rate_mps[:, None] * s + cand.accel_mps2[:, None] * s**2 / 2
-    sol, *_ = np.linalg.lstsq(f_design, traj.T, rcond=None)
-    return sol.T
+    proj, *_ = np.linalg.lstsq(f_design, np.stack([np.ones_like(s), s, s**2 / 2], axis=1),
+                               rcond=None)
+    return np.stack([cand.range_m, cand.rate_mps, cand.accel_mps2], axis=1) @ proj.T
 
 
 #: screened candidates re-scored with the accurate statistic before the local refinement
@@ -473,7 +475,7 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
 
 def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
               method: str, settings: RangeSettings) -> RangeFix:
-    x = _beam(cube, profile, vc, calibration)
+    x = _beam(cube, profile, vc, calibration, settings.workers)
     noise = noise_floor(x)
     g = Geometry.of(profile)
     if vc.accel_centre:

@@ -5,7 +5,8 @@ import pytest
 from radar_fixtures import FULL77, SMALL77, target_cube
 
 from radar import METHODS, Calibration, Cue, RangeSettings, estimate_range
-from radar.range_estimation import Geometry
+from radar.motion import MotionBasis
+from radar.range_estimation import Candidates, Geometry, seed_parameters
 from sim.cube import CubeSynthesizer
 
 P = SMALL77
@@ -179,3 +180,24 @@ def test_demand_false_alarms_on_noise(window, accel):
 def test_settings_validation():
     with pytest.raises(ValueError, match="pfa"):
         RangeSettings(pfa=0.0)
+
+
+def test_seed_parameters_are_the_least_squares_fit_of_each_trajectory():
+    """Oracle: one least-squares fit of the sampled trajectory per candidate."""
+    p = SMALL77
+    g = Geometry.of(p)
+    basis = MotionBasis("pca-ncv", 4, g.t_ref, g.duration)
+    t = np.arange(p.chirps_per_dwell) * p.chirp_interval
+    f, _ = basis.values(t)
+    rng = np.random.default_rng(5)
+    cand = Candidates(rng.uniform(20, 300, 6), rng.uniform(-50, 50, 6), rng.uniform(-3, 3, 6),
+                      np.ones(6))
+    got = seed_parameters(basis, f, t, cand)
+    s = t - basis.t_ref
+    for i in range(6):
+        traj = cand.range_m[i] + cand.rate_mps[i] * s + cand.accel_mps2[i] * s**2 / 2
+        want, *_ = np.linalg.lstsq(f, traj, rcond=None)
+        np.testing.assert_allclose(got[i], want, rtol=1e-9, atol=1e-9)
+    poly = seed_parameters(MotionBasis("poly", 2, g.t_ref, g.duration), f, t, cand)
+    np.testing.assert_array_equal(poly, np.stack([cand.range_m, cand.rate_mps,
+                                                  cand.accel_mps2 / 2], axis=1))

@@ -13,3 +13,5 @@ def test_centred_fft_is_the_dtft_about_its_origin(n, origin, n_fft):
     np.testing.assert_allclose(centred_fft(x, origin, n_fft), naive.T, rtol=1e-4, atol=1e-4)
     wrapped = centred_fft(x, origin, n_fft, wrap=5)
     np.testing.assert_allclose(wrapped[:, n_fft:], naive.T[:, :5], rtol=1e-4, atol=1e-4)
+    # rows split over threads: the same bits
+    np.testing.assert_array_equal(centred_fft(x, origin, n_fft, workers=2, wrap=5), wrapped)
