@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from radar.parallel import n_workers, parallel_map
+from radar.parallel import blocks, parallel_map
 from radar.profile import RadarProfile
 from radar.types import Calibration
 
@@ -47,15 +47,16 @@ def beam_weights(profile: RadarProfile, u: np.ndarray,
 def beamform(cube: np.ndarray, weights: np.ndarray, workers: int | None = 1) -> np.ndarray:
     """``x[c, s] = sum_k w_k cube[k, c, s]``: axis 0 of ``cube`` is the receiver.
 
-    ``workers`` threads (None: all cores) each combine a block of chirps.
+    ``workers`` threads (None: all cores) combine blocks of ``_BLOCK_CHIRPS`` chirps; the
+    blocks do not depend on ``workers``, so neither do the bits of the result.
     """
-    n_rx = cube.shape[0]
-    flat = cube.reshape(n_rx, -1)
+    n_rx, n_c = cube.shape[:2]
     w = weights.astype(np.complex64)
-    x = np.empty(flat.shape[1], np.complex64)
-    blocks = np.array_split(np.arange(cube.shape[1]) * cube.shape[2],
-                            min(n_workers(workers), cube.shape[1]))
-    bounds = [(int(b[0]), int(b[-1]) + cube.shape[2]) for b in blocks]
-    parallel_map(lambda ab: np.matmul(w, flat[:, ab[0]:ab[1]], out=x[ab[0]:ab[1]]), bounds,
-                 workers)
-    return x.reshape(cube.shape[1:])
+    x = np.empty(cube.shape[1:], np.complex64)
+    parallel_map(lambda c: np.matmul(w, cube[:, c].reshape(n_rx, -1), out=x[c].reshape(-1)),
+                 blocks(n_c, _BLOCK_CHIRPS), workers)
+    return x
+
+
+#: chirps per task of :func:`beamform` (32 x 2560 samples x 8 receivers: 5 MB read)
+_BLOCK_CHIRPS = 32

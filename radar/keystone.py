@@ -32,7 +32,7 @@ import numpy as np
 import scipy.fft
 from numpy.lib.stride_tricks import as_strided
 
-from radar.parallel import parallel_map
+from radar.parallel import blocks, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.spectral import centred_fft
 
@@ -90,22 +90,20 @@ class KeystonePlan:
         # 100 here, so float32 rounds it right but at exact ties
         jf = j.astype(np.float32)
 
-        def keystone_columns(cols: range) -> None:
+        def keystone_columns(cols: slice) -> None:
             # oversampled slow-time spectra of these columns (time origin at chirp n_c // 2),
             # then their keystone
-            d = centred_fft(x[:, cols.start:cols.stop].T, n_c // 2, qn)
+            d = centred_fft(x[:, cols].T, n_c // 2, qn)
             t = np.empty_like(jf)
             idx = np.empty(j.shape, np.intp)
-            for i in cols:
+            for i in range(cols.start, cols.stop):
                 np.rint(np.multiply(jf, np.float32(kappa * i), out=t), out=t)
                 # j + round(j kappa i) in float32 is exact (integers below 2^24), and three
                 # times faster than a mixed int64 + float32 add
                 np.copyto(idx, np.add(jf, t, out=t), casting="unsafe")
                 np.take(d[i - cols.start], idx, out=self.e[i], mode="wrap")
 
-        parallel_map(keystone_columns,
-                     [range(i, min(m, i + _PLAN_COLUMNS)) for i in range(0, m, _PLAN_COLUMNS)],
-                     workers)
+        parallel_map(keystone_columns, blocks(m, _PLAN_COLUMNS), workers)
         self._flat = self.e.reshape(-1)
 
     def _starts(self, fold: int) -> np.ndarray:

@@ -29,6 +29,12 @@ def index_chunks(n: int, workers: int | None) -> list[np.ndarray]:
     return np.array_split(np.arange(n), max(1, min(n_workers(workers), n)))
 
 
+def blocks(n: int, size: int) -> list[slice]:
+    """``0..n`` in consecutive slices of ``size`` (the last one shorter): tasks that do not
+    depend on the number of threads, so neither does the result."""
+    return [slice(i, min(n, i + size)) for i in range(0, n, size)]
+
+
 def parallel_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None) -> list[R]:
     """``[fn(x) for x in items]``, on ``workers`` threads (None: all cores), in order.
 

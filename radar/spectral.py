@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
-from radar.parallel import index_chunks, parallel_map
+from radar.parallel import blocks, parallel_map
+
+#: rows per task of :func:`centred_fft`
+_BLOCK_ROWS = 64
 
 
 def centred_fft(x: np.ndarray, origin: int, n_fft: int, workers: int | None = 1,
@@ -16,8 +19,8 @@ def centred_fft(x: np.ndarray, origin: int, n_fft: int, workers: int | None = 1,
     go to the front of the padded buffer and the earlier ones wrap to its end, so no phase
     ramp is needed afterwards. ``wrap`` more bins repeat ``X[0..wrap-1]`` at the end (for
     windows that run past the last bin); the result has ``n_fft + wrap`` bins. ``x`` of rank
-    2 is split over ``workers`` threads (None: all cores) by rows, each filling and
-    transforming its own rows.
+    2 or more is split into blocks of ``_BLOCK_ROWS`` rows, filled and transformed on
+    ``workers`` threads (None: all cores); the blocks do not depend on ``workers``.
     """
     n = x.shape[-1]
     buf = np.empty(x.shape[:-1] + (n_fft + wrap,), np.complex64)
@@ -33,9 +36,8 @@ def centred_fft(x: np.ndarray, origin: int, n_fft: int, workers: int | None = 1,
             head[...] = out
         b[..., n_fft:] = b[..., :wrap]
 
-    if x.ndim == 2:
-        parallel_map(rows, [slice(int(c[0]), int(c[-1]) + 1)
-                            for c in index_chunks(x.shape[0], workers)], workers)
+    if x.ndim >= 2:
+        parallel_map(rows, blocks(x.shape[0], _BLOCK_ROWS), workers)
     else:
         rows(slice(None))
     return buf

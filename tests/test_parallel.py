@@ -3,7 +3,7 @@ import warnings
 import numpy as np
 import pytest
 
-from radar.parallel import index_chunks, parallel_map
+from radar.parallel import blocks, index_chunks, parallel_map
 
 
 def test_parallel_map_keeps_order_and_chunks_cover_the_range():
@@ -23,3 +23,13 @@ def test_threads_run_under_the_callers_error_state():
         warnings.simplefilter("error")
         with np.errstate(invalid="ignore"):
             parallel_map(bad, range(4), workers=2)
+
+
+
+def test_blocks_cover_the_range_once_in_order():
+    for n, size in ((10, 4), (3, 8), (8, 8), (0, 2)):
+        got = blocks(n, size)
+        covered = np.concatenate([np.arange(n)[s] for s in got]) if got else np.arange(0)
+        np.testing.assert_array_equal(covered, np.arange(n))
+        assert all(s.stop - s.start <= size for s in got)
+        assert len(got) == -(-n // size)
