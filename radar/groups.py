@@ -27,8 +27,11 @@ import numpy as np
 import scipy.fft
 from numpy.lib.stride_tricks import as_strided
 
-from radar.parallel import index_chunks, n_workers, parallel_map
+from radar.parallel import blocks, n_workers, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
+
+#: coarse cells per task of the fine-level re-scoring
+_RESCORE_BLOCK = 64
 
 
 def hypotheses_needed(n: int, theta_t: float = math.pi / 2) -> int:
@@ -178,14 +181,14 @@ def accel_search(x: np.ndarray, profile: RadarProfile, rate_window: tuple[float,
     del fine
     vals = np.empty((v2.shape[0], off_v.size, off_r.size), np.float32)
 
-    def rescore(i: np.ndarray) -> None:
+    def rescore(i: slice) -> None:
         l_g, shift = track(v2[i], a2[i], n_fine)  # (k', 9, G)
         # inside the padded rows: r1 + off_r is in [-1, n_s], shift in [2, 2 pad - 2]
         pos = shift[:, :, None, :] + (r1[i, None, None, None] + off_r[:, None])  # (k', 9, 3, G)
         pos += ((np.arange(g) * n_fine + l_g) * width)[:, :, None, :]
         vals[i] = fine_flat[pos].sum(-1)
 
-    parallel_map(rescore, index_chunks(v2.shape[0], workers), workers)
+    parallel_map(rescore, blocks(v2.shape[0], _RESCORE_BLOCK), workers)
     vals = vals.reshape(v2.shape[0], -1)  # (K, 27): rate, acceleration, range offset
     best = np.argmax(vals, axis=1)
     k = np.arange(v2.shape[0])

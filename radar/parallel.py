@@ -24,11 +24,6 @@ def n_workers(workers: int | None) -> int:
     return default_workers() if workers is None else max(1, int(workers))
 
 
-def index_chunks(n: int, workers: int | None) -> list[np.ndarray]:
-    """``arange(n)`` split into one chunk per thread, for :func:`parallel_map`."""
-    return np.array_split(np.arange(n), max(1, min(n_workers(workers), n)))
-
-
 def blocks(n: int, size: int) -> list[slice]:
     """``0..n`` in consecutive slices of ``size`` (the last one shorter): tasks that do not
     depend on the number of threads, so neither does the result."""

@@ -50,7 +50,7 @@ from radar.motion import (
     pca_components,
     polynomial_order,
 )
-from radar.parallel import blas_single_threaded, index_chunks, parallel_map
+from radar.parallel import blas_single_threaded, blocks, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, Cue, RangeFix, ValidCue
 
@@ -345,7 +345,7 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     cell's rate at a quarter-bin spacing. Every candidate is first screened on its own
     ``alpha_2`` (this alone removes stage 1's straddle losses); the fan then goes to all of
     them, or to the ``fan_top`` best of that first pass. The per-chirp work runs on
-    ``workers`` threads over chunks of candidates. Returns the best parameter vector of
+    ``workers`` threads over blocks of candidates. Returns the best parameter vector of
     every candidate, (K, M+1), and its screen value (K,).
     """
     order = basis.order
@@ -380,18 +380,18 @@ def _screen(mf: MatchedFilter, cand: Candidates, basis: MotionBasis, steps: np.n
     half = int(math.ceil((cell.rate_mps / profile.rate_span + 1 / n_c) * pad * dec))
     m = np.arange(-half, half + 1)
     dft = np.exp(-2j * np.pi * np.outer(np.arange(n_c // dec), m) / pad).astype(np.complex64)
-    # per-chirp products, block-summed, on threads over chunks of candidates; then one
+    # per-chirp products, block-summed, on threads over blocks of candidates; then one
     # matrix product for all of them
     y = np.empty((k, 2 * n_r + 1, n_c // dec), np.complex64)  # (K, offsets, blocks)
 
-    def block_sums(i: np.ndarray) -> None:
+    def block_sums(i: slice) -> None:
         phi, beat = mf.model.phase_and_beat(alpha[i, n_r], mf._design)  # (k', n_c)
         spec = mf.spectra.spectrum(beat.T, taps=6, shifts=n_r)  # (n_c, k', offsets)
         rot = np.exp(-2j * np.pi * phi).astype(np.complex64)
         y[i] = (rot[:, None, :] * spec.transpose(1, 2, 0)).reshape(
-            i.size, 2 * n_r + 1, -1, dec).sum(axis=-1)
+            len(rot), 2 * n_r + 1, -1, dec).sum(axis=-1)
 
-    parallel_map(block_sums, index_chunks(k, workers), workers)
+    parallel_map(block_sums, blocks(k, _SCREEN_BLOCK), workers)
     vals = (np.abs(y @ dft) ** 2).reshape(k, -1)
     best = np.argmax(vals, axis=1)
     value = vals[np.arange(k), best]
@@ -433,6 +433,8 @@ def seed_parameters(basis: MotionBasis, f_design: np.ndarray, t: np.ndarray,
     return np.stack([cand.range_m, cand.rate_mps, cand.accel_mps2], axis=1) @ proj.T
 
 
+#: candidates per task of the screen's per-chirp work
+_SCREEN_BLOCK = 64
 #: screened candidates re-scored with the accurate statistic before the local refinement
 _RESCORE = 8
 

@@ -3,14 +3,11 @@ import warnings
 import numpy as np
 import pytest
 
-from radar.parallel import blocks, index_chunks, parallel_map
+from radar.parallel import blocks, parallel_map
 
 
-def test_parallel_map_keeps_order_and_chunks_cover_the_range():
+def test_parallel_map_keeps_order():
     assert parallel_map(lambda v: v * v, range(7), workers=3) == [v * v for v in range(7)]
-    chunks = index_chunks(10, 4)
-    np.testing.assert_array_equal(np.concatenate(chunks), np.arange(10))
-    assert len(chunks) == 4
 
 
 def test_threads_run_under_the_callers_error_state():
