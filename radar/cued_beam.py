@@ -16,15 +16,28 @@ import scipy.fft
 
 from radar.beamform import beam_weights, beamform
 from radar.dwell import beam_noise_floor
+from radar.parallel import blocks, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.types import Calibration, ValidCue
+
+#: range bins either side of a bin whose chirps estimate its clutter covariance, and the
+#: guard bins about it left out (:func:`clutter_adaptive_beam`)
+ADAPT_WINDOW_BINS, ADAPT_GUARD_BINS = 16, 3
+#: range bins per task of the covariance, chirps per task of the combination
+_ADAPT_BLOCK_BINS, _ADAPT_BLOCK_CHIRPS = 128, 64
 
 
 def cued_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
               workers: int | None) -> np.ndarray:
     """The beam toward the cue; ValueError if the cube holds non-finite values."""
     with np.errstate(invalid="ignore", over="ignore"):
-        x = beamform(cube, beam_weights(profile, vc.u, calibration, vc.nulls), workers)
+        return _finite(beamform(cube, beam_weights(profile, vc.u, calibration, vc.nulls),
+                                workers))
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    """``x``, or ValueError when it holds non-finite values (they spread from the cube)."""
+    with np.errstate(invalid="ignore", over="ignore"):
         total = x.sum()
     if not np.isfinite(total):
         raise ValueError("cube contains non-finite values (NaN or Inf)")
@@ -32,16 +45,88 @@ def cued_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
 
 
 def prepared_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
-                  workers: int | None, t_ref: float) -> tuple[np.ndarray, float]:
+                  workers: int | None, t_ref: float,
+                  clutter: tuple[np.ndarray, float] | None = None) -> tuple[np.ndarray, float]:
     """``(beam, per-sample noise power)``: the cued beam with the cue's known acceleration
-    removed (the noise floor is measured before, on the beam as received)."""
-    x = cued_beam(cube, profile, vc, calibration, workers)
+    removed (the noise floor is measured before, on the beam as received). With ``clutter``,
+    ``(the cube's range spectra, per-bin channel noise)``, the beam adapts range bin by range
+    bin to the clutter around it (:func:`clutter_adaptive_beam`)."""
+    if clutter is None:
+        x = cued_beam(cube, profile, vc, calibration, workers)
+    else:
+        spectra, noise_bin = clutter
+        _finite(spectra)
+        x = clutter_adaptive_beam(spectra, np.conj(beam_weights(
+            profile, vc.u, calibration, vc.nulls)), noise_bin, workers)
     noise = beam_noise_floor(x)
     if vc.accel_centre:
         x = remove_acceleration(x, profile, vc.accel_centre, t_ref)
     elif vc.los_rate > 0:
         x = remove_los_acceleration(x, profile, vc.los_rate)
     return x, noise
+
+
+def clutter_adaptive_beam(spectra: np.ndarray, matched: np.ndarray, noise_bin: float,
+                          workers: int | None = None, *, window_bins: int = ADAPT_WINDOW_BINS,
+                          guard_bins: int = ADAPT_GUARD_BINS,
+                          loading: float = 1.0) -> np.ndarray:
+    """The beam ``(n_chirps, n_samples)`` in fast time whose weights adapt, range bin by
+    range bin, to the clutter about each bin: ``w(r) = R(r)^-1 a`` (the maximum-SINR weight,
+    Capon's / the sample-matrix-inversion beamformer of adaptive arrays), scaled to unit norm
+    (unit noise gain, as :func:`radar.beamform.beam_weights`) and phased so that ``w(r)^H a``
+    is real, so that a target migrating across bins keeps its slow-time phase.
+
+    Why: the ground at slant range ``r`` lies at one depression ``asin(h / r)`` at every
+    azimuth, and its Doppler spread over the ownship's speed covers every Doppler fold of a
+    low-PRF dwell (daa24: +-25 m/s against a 6.2 m/s span), so a target at another rate
+    shares its range bins with the ground of other folds, whose range-migration mismatch
+    spreads but does not remove them (issue 14: a 25 dB target at 250-350 m, 35-45 m/s,
+    was not among the 1536 stage-1 cells, all ground). The cue's elevation differs from the
+    near ground's depression by tens of degrees, so an elevation null toward it costs the
+    target a few dB and the ground 20-30; where the ground is weak against the noise
+    ``w(r)`` is the matched vector, and where the ground lies in the cue's direction no
+    weight separates them and ``w(r)`` stays near it too (the ground check's case).
+
+    ``R(r)``: the channels' sample covariance over every chirp of the range bins within
+    ``window_bins`` of ``r`` but outside ``guard_bins`` of it (so a target's own bins do not
+    null it; the ground's spatial structure changes slowly with range), plus ``loading``
+    times the per-bin channel noise ``noise_bin`` on its diagonal. ``spectra``: the cube's
+    range spectra ``(n_rx, n_chirps, n_samples)`` (:func:`radar.doa.range_spectra`, a plain
+    FFT, so the matched vector's beam is :func:`radar.beamform.beamform`'s); ``matched``:
+    the unit-norm matched channel response toward the cue ``(n_rx,)`` (``conj`` of
+    :func:`radar.beamform.beam_weights`).
+    """
+    n_rx, n_c, n_s = spectra.shape
+    a = np.asarray(matched, np.complex128)
+    raw = np.empty((n_s, n_rx, n_rx), np.complex128)
+
+    def covariance(cols: slice) -> None:
+        blk = np.ascontiguousarray(spectra[:, :, cols].transpose(2, 0, 1))
+        raw[cols] = np.matmul(blk, blk.conj().transpose(0, 2, 1)) / n_c
+
+    parallel_map(covariance, blocks(n_s, _ADAPT_BLOCK_BINS), workers)
+    csum = np.concatenate([np.zeros((1, n_rx, n_rx)), np.cumsum(raw, axis=0)])
+    r = np.arange(n_s)
+
+    def window(half: int) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = np.clip(r - half, 0, n_s), np.clip(r + half + 1, 0, n_s)
+        return csum[hi] - csum[lo], (hi - lo).astype(float)
+
+    outer, n_out = window(window_bins)
+    inner, n_in = window(guard_bins)
+    cov = (outer - inner) / np.maximum(n_out - n_in, 1.0)[:, None, None]
+    cov += loading * noise_bin * np.eye(n_rx)
+    w = np.linalg.solve(cov, np.broadcast_to(a, (n_s, n_rx))[..., None])[..., 0]
+    gain = w.conj() @ a  # (n_s,) w^H a
+    w *= (np.conj(gain) / np.abs(gain))[:, None] / np.linalg.norm(w, axis=1)[:, None]
+    wc = w.conj().T.astype(np.complex64)  # (n_rx, n_s)
+    spec = np.empty((n_c, n_s), np.complex64)
+
+    def combine(rows: slice) -> None:
+        spec[rows] = np.einsum("kcs,ks->cs", spectra[:, rows], wc)
+
+    parallel_map(combine, blocks(n_c, _ADAPT_BLOCK_CHIRPS), workers)
+    return scipy.fft.ifft(spec, axis=-1, workers=1, overwrite_x=True)
 
 
 def remove_los_acceleration(x: np.ndarray, profile: RadarProfile, los_rate: float) -> np.ndarray:

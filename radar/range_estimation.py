@@ -230,7 +230,8 @@ def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
         # the cube is still checked: a malformed one is an error, not a refusal
         cued_beam(cube, profile, vc, calibration, settings.workers)
         return miss(f"refused: {plan.refused}")
-    x, noise = prepared_beam(cube, profile, vc, calibration, settings.workers, g.t_ref)
+    clutter = None if check is None else (check.spectra, check.noise / profile.chirps_per_dwell)
+    x, noise = prepared_beam(cube, profile, vc, calibration, settings.workers, g.t_ref, clutter)
     if not noise > 0:
         # no noise floor: an empty beam (an all-zero cube) holds no target; a noiseless one
         # is referred to a floor 120 dB below its mean power

@@ -185,7 +185,7 @@ def test_issue_14_clutter_demands_on_daa24():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 14 open: 3 of 6 measured (docs/range_estimation.md)")
 def test_issue_14_fast_target_demand_on_daa24():
-    """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 4 of 6."""
+    """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 4 of 6 (measured 4
+    with the clutter-adaptive beam, 3 without it: radar.cued_beam)."""
     assert _daa24_found("fast_target") >= 4
