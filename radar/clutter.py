@@ -30,7 +30,7 @@ acceleration, :func:`radar.doa.channel_amplitudes`) is fitted by two hypotheses,
 and the cell is ground when its own ground (fold 0) lies inside the cue's cone (the two
 hypotheses are then the same directions: :meth:`GroundCheck.in_cone`), or unless one source
 near the cue explains ``y`` better by a margin,
-``R_g <= R_t + m sigma^2`` (``RangeSettings.ground_margin``, ``m = 4``; ``sigma^2`` the noise
+``R_g <= R_t + m sigma^2`` (``RangeSettings.ground_margin``, ``m = 6``; ``sigma^2`` the noise
 variance of a channel's matched filter, from the range-Doppler median of channel 0, which
 clutter does not raise). The two residuals are the GLRT's (Gaussian noise, unknown
 amplitudes): the likelihood ratio of the hypotheses is ``exp((R_t - R_g) / sigma^2)``, and
@@ -122,12 +122,14 @@ class GroundCheck:
     u_cue: np.ndarray  # (3,) the cue's direction
     cone_rad: float
     basis: tuple[np.ndarray, np.ndarray]  # horizontal_basis(down)
-    margin: float  # in units of noise: what the target hypothesis must win by
+    margin: float  # in units of noise: what a detection's target hypothesis must win by
+    screen_margin: float  # the same for a stage-1 cell (:meth:`on_ground`)
 
     @classmethod
     def of(cls, cube: np.ndarray, profile: RadarProfile, vc: ValidCue,
            calibration: Calibration | None, *, cue_cone_deg: float = 3.0,
-           ridge_tolerance_mps: float = 1.0, margin: float = 4.0) -> GroundCheck | None:
+           ridge_tolerance_mps: float = 1.0, margin: float = 6.0,
+           screen_margin: float = 4.0) -> GroundCheck | None:
         """The check for ``vc``, or None without platform motion and height."""
         if vc.platform_velocity is None or vc.height_agl_m is None:
             return None
@@ -141,7 +143,7 @@ class GroundCheck:
         return cls(cube, profile, calibration, float(vc.height_agl_m),
                    np.asarray(vc.platform_velocity, float), down, steering(profile, dirs),
                    ridge_tolerance_mps, np.asarray(vc.u, float), cone, horizontal_basis(down),
-                   float(margin))
+                   float(margin), float(screen_margin))
 
     @functools.cached_property
     def noise(self) -> float:
@@ -221,11 +223,12 @@ class GroundCheck:
         *_, u, ok = self.hypotheses(range_m, rate_mps, folds=False)
         return bool(np.any((u @ self.u_cue >= math.cos(self.cone_rad)) & ok))
 
-    def _is_ground(self, y: np.ndarray, range_m: float, rate_mps: float) -> bool:
+    def _is_ground(self, y: np.ndarray, range_m: float, rate_mps: float,
+                   margin: float) -> bool:
         if self.in_cone(range_m, rate_mps):
             return True
         return self.ground_residual(y, range_m, rate_mps) <= (target_residual(y, self.a_cue)
-                                                              + self.margin * self.noise)
+                                                              + margin * self.noise)
 
     def on_ground(self, range_m: np.ndarray, rate_mps: np.ndarray,
                   accel_mps2: np.ndarray) -> np.ndarray:
@@ -235,7 +238,8 @@ class GroundCheck:
         and a target beyond them is screened."""
         y = cell_channels(self.cube, self.profile, range_m, rate_mps, accel_mps2,
                           self.calibration, spectra=self.spectra)
-        return np.array([self._is_ground(yi, float(r), float(v)) for yi, r, v in
+        return np.array([self._is_ground(yi, float(r), float(v), self.screen_margin)
+                         for yi, r, v in
                          zip(y, np.ravel(range_m), np.ravel(rate_mps), strict=True)], bool)
 
     def is_ground(self, fix) -> bool:
@@ -244,7 +248,7 @@ class GroundCheck:
         its range, rate and acceleration) within the margin of one source near the cue."""
         y, _ = channel_amplitudes(self.cube, self.profile, fix.range, fix.range_rate,
                                   fix.accel, self.calibration)
-        return self._is_ground(y, fix.range, fix.range_rate)
+        return self._is_ground(y, fix.range, fix.range_rate, self.margin)
 
 
 def span_residual(y: np.ndarray, a: np.ndarray, valid: np.ndarray) -> float:

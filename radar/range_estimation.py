@@ -207,7 +207,8 @@ def _ground_check(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibr
     searches: they differ in the acceleration only."""
     return GroundCheck.of(cube, profile, vc, calibration, cue_cone_deg=settings.ground_cone_deg,
                           ridge_tolerance_mps=settings.ground_ridge_mps,
-                          margin=settings.ground_margin)
+                          margin=settings.ground_margin,
+                          screen_margin=settings.ground_screen_margin)
 
 
 def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,

@@ -58,9 +58,15 @@ class RangeSettings:
     ground_ridge_mps : cells up to this far (m/s) beyond the ground's Doppler ridge are tested
         against the ridge's direction (its Doppler sidelobes).
     ground_margin : how much better (in channel noise variances) one source near the cue must
-        explain a cell than the ground does for it to be kept: the log-likelihood ratio the
-        target hypothesis must win by, since the ground is certainly on its locus and a
-        target may not be.
+        explain a detection than the ground does for it to be reported: the log-likelihood
+        ratio the target hypothesis must win by, since the ground is certainly on its locus
+        and a target may not be. On the ground itself the difference is about a unit
+        exponential (the GLRT of one direction's two parameters), so each ground detection
+        passes with a probability below ``exp(-margin)``: 6 keeps a handful of them per
+        dwell inside ``pfa``'s share (radar.clutter).
+    ground_screen_margin : the same for a stage-1 cell (lower: its channel vector is a
+        straddling cell's, a few dB weaker than the refined one's, and whatever passes is
+        tested again, exactly, as a detection).
     max_memory_mib : the budget of a dwell's working memory beyond its cube (MiB; an upper
         bound from the search's sizes, :mod:`radar.plan`); the benchmark's dwells need at
         most about 240.
@@ -86,7 +92,8 @@ class RangeSettings:
     max_ground_cells: int = 32
     ground_cone_deg: float = 3.0
     ground_ridge_mps: float = 1.0
-    ground_margin: float = 4.0
+    ground_margin: float = 6.0
+    ground_screen_margin: float = 4.0
 
     def __post_init__(self) -> None:
         if not 0 < self.pfa < 1:
@@ -102,7 +109,8 @@ class RangeSettings:
                 self.max_ground_cells, int) or self.max_ground_cells < 0:
             raise ValueError("RangeSettings.max_ground_cells must be an integer >= 0, got "
                              f"{self.max_ground_cells!r}")
-        for name in ("ground_cone_deg", "ground_ridge_mps", "ground_margin"):
+        for name in ("ground_cone_deg", "ground_ridge_mps", "ground_margin",
+                     "ground_screen_margin"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"RangeSettings.{name} must be a finite number >= 0, "

@@ -113,6 +113,31 @@ def test_a_source_at_the_cue_is_kept_and_its_ground_residual_is_the_closed_form(
     assert kept >= 48
 
 
+def test_ground_passes_the_margin_no_more_often_than_its_exponential_bound():
+    """Monte Carlo against the bound the margin is set by (RangeSettings.ground_margin): a
+    ground patch whose direction is one of the cell's hypotheses, 8 deg below a cue 5 deg
+    down (where two rows at lambda / 2 hardly tell them apart), 15 dB per channel vector
+    over the noise: ``R_g - R_t`` over the noise exceeds ``m`` in at most ``exp(-m)`` of the
+    draws (the GLRT of one direction's two parameters: a unit exponential at high SNR; the
+    cue's cone and the mirror's vector only lower it), for m = 1, 2 and 4."""
+    check, rng = _check(), np.random.default_rng(11)
+    u = direction_from_az_el(np.radians([4.0, -4.0]), np.radians([-13.0, -13.0]))
+    a = steering(QUICK, u)
+    n = 4000
+    amp = math.sqrt(10 ** 1.5 / QUICK.n_rx) * np.exp(2j * np.pi * rng.random(n))
+    diff = np.empty(n)
+    for i in range(n):
+        y = amp[i] * a[0] + _noise(rng, QUICK.n_rx)
+        diff[i] = (span_residual(y, a[None], np.ones((1, 2), bool))
+                   - target_residual(y, check.a_cue))
+    for m in (1.0, 2.0, 4.0):
+        bound = math.exp(-m)
+        assert np.mean(diff > m) <= bound + 3 * math.sqrt(bound / n)
+    # the mirror's second vector absorbs a noise dimension too, so the law sits about ten
+    # times under the bound (4 % at m = 1); never so far under that the test is empty
+    assert np.mean(diff > 1.0) > 0.01
+
+
 def test_the_ground_in_the_cues_cone_is_ground():
     """Where the cell's own ground lies within the cue's cone (the cue 5 deg down meets the
     ground at 1147 m: the ridge there, straight ahead) no channel vector can tell a target
