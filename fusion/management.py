@@ -6,13 +6,19 @@ confirmed track asserts a position, and a bearing-only estimate can be a kilomet
 range (an intruder beyond radar range stays ``tentative``, published with its bearing and
 ``has_range`` false, until the radar reaches it), and a range that came from a dwell cued
 at another track confirms nothing until one of the track's own dwells bears it out
-(``Track.range_unproven``, :mod:`fusion.tracker`). Without a radar (camera-only operation)
-the camera hits alone confirm. ``confirmed`` tracks without updates for ``coast_after_s`` are
-``coasting``; tracks are ``deleted`` after ``delete_after_s`` without updates, when their
-position uncertainty grows beyond ``max_position_sigma_m``, or (tentative) after
-``tentative_timeout_s`` without a detection. A confirmed track whose range the tracker has
-given up (after repeated misses of its cued dwells, :mod:`fusion.tracker`) is a bank again
-and ``tentative`` until re-ranged.
+(``Track.range_unproven``, :mod:`fusion.tracker`). A faint target (a small drone near the radar's
+range, detected in one frame of five or fewer, docs/encounters.md) may never hold
+``confirm_m`` hits among ``confirm_n`` frames; the radar then bears it out instead: a track
+that took ``confirm_m`` camera detections in all (its M-of-N initiation, :mod:`fusion.initiation`)
+and ``radar_confirm_hits`` radar fixes, the last from a dwell cued at it, confirms
+(:func:`radar_borne`): camera clutter does not return radar fixes at its bearing, and a fix
+joins a track only through its DoA, range and rate gates. Without a radar (camera-only
+operation) the camera hits alone confirm. ``confirmed`` tracks without updates for
+``coast_after_s`` are ``coasting``; tracks are ``deleted`` after ``delete_after_s`` without
+updates, when their position uncertainty grows beyond ``max_position_sigma_m``, or
+(tentative) after ``tentative_timeout_s`` without an update. A confirmed track whose range
+the tracker has given up (after repeated misses of its cued dwells, :mod:`fusion.tracker`)
+is a bank again and ``tentative`` until re-ranged.
 
 Out of coverage: while a track's prediction lies outside every sensor's coverage because
 the ownship pitched or rolled away (issue 17: a braking copter's sensors look at the sky;
@@ -65,10 +71,18 @@ def next_status(tr: Track, t: float, st, *, radar_available: bool,
             return "deleted"
         if seen_idle > st.delete_after_s:
             return "deleted"
-        return "confirmed" if sum(tr.hits) >= st.confirm_m and ranged else "tentative"
+        return "confirmed" if ranged and (sum(tr.hits) >= st.confirm_m or radar_borne(tr, st)
+                                          ) else "tentative"
     if seen_idle > st.delete_after_s:
         return "deleted"
     return "coasting" if idle > st.coast_after_s else "confirmed"
+
+
+def radar_borne(tr: Track, st) -> bool:
+    """A faint camera track the radar bears out (module docstring): ``confirm_m`` camera
+    detections in all, and ``radar_confirm_hits`` radar fixes, the last from its own dwell."""
+    return (len(tr.camera_frames) >= st.confirm_m and tr.radar_detections >= st.radar_confirm_hits
+            and not tr.range_unproven)
 
 
 def seen_apart(a: Track, b: Track) -> bool:

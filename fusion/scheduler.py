@@ -4,9 +4,11 @@ Papers 000/001 assume the camera hands the radar a bearing; they do not say whic
 several intruders to look at, nor how a track's prediction should narrow the search. Here
 the radar serves two queues, and neither starves the other:
 
-* **Acquisition**: tracks without a range (new camera tracks with at least
-  ``acquisition_hits`` hits, and ranged tracks whose range was dropped) inside the radar's
-  field of view. They are served in order of when they became ready, each moved ahead by
+* **Acquisition**: tracks without a range (new camera tracks that took at least
+  ``acquisition_hits`` camera detections, however many frames missed them between: a faint
+  drone detected in one frame of five must not wait for three hits among ten frames,
+  docs/encounters.md; and ranged tracks whose range was dropped) inside the radar's field
+  of view. They are served in order of when they became ready, each moved ahead by
   at most ``threat_lead_s`` for its threat (a nearly constant bearing, the line of sight
   rate below ``collision_los_rate_rps``, is a collision course). A failed acquisition is
   ready again ``acquisition_retry_s`` later (until then it is tried only when the radar
@@ -220,7 +222,7 @@ class RadarScheduler:
                 continue
             if not tr.filter.has_range:
                 self._last_dwell.pop(tr.track_id, None)
-                if sum(tr.hits) < st.acquisition_hits:
+                if len(tr.camera_frames) < st.acquisition_hits:
                     continue  # one camera hit is as likely clutter: wait for more looks
                 ready = self._ready.setdefault(tr.track_id, t0)
                 acq.append((ready, ready - self._acquisition_lead(v, own), v))

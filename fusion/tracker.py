@@ -2,12 +2,13 @@
 
 Components (each behind a narrow interface, in its own module): gates
 (:mod:`fusion.gating`), global-nearest-neighbour association (:mod:`fusion.association`),
-two-point initiation from the camera (:mod:`fusion.initiation`), status, deletion and
+two-point and M-of-N initiation from the camera (:mod:`fusion.initiation`), status, deletion and
 merging (:mod:`fusion.management`), and the per-intruder filters (:mod:`fusion.track`).
 
 Camera frames: each detection's cost for each live track is its bearing gate's
 ``d^2 + ln det S``; the assignment takes the cheapest one-to-one pairing. Detections no
-track gated start tracks by two-point initiation, as range-parameterised banks.
+track gated start tracks, as range-parameterised banks: by two-point initiation when they
+score at least ``init_score``, by M-of-N initiation (a faint target's) when they score less.
 
 Radar dwells (:class:`RadarResult`): every detection of the dwell (one today, several once
 the radar reports all its detections over threshold) is offered to every live track, the
@@ -54,7 +55,7 @@ from fusion import association, management
 from fusion.boresight import BoresightEstimator, BoresightSettings
 from fusion.gating import RadarMeasurement, range_rate_cov
 from fusion.imm import DEFAULT_MODELS, IMM
-from fusion.initiation import PairInitiator
+from fusion.initiation import ChainInitiator, PairInitiator
 from fusion.messages import TrackState, track_state
 from fusion.models import BEARING, RANGE_RATE, OwnshipState, position_fix, with_acceleration
 from fusion.track import Measurement, RangeBank, Track, TrackFilter, predicted_measurement
@@ -133,6 +134,14 @@ class TrackerSettings:
     ownship_position_sigma_m: float = 1.0
     pair_gate_rad: float = 0.03  # two-point initiation: second look within this of the first
     pair_window_s: float = 0.6
+    #: M-of-N initiation of detections scoring below ``init_score`` (fusion.initiation): a
+    #: track starts from ``faint_init_hits`` of them in distinct frames within
+    #: ``faint_init_window_s``, each within ``pair_gate_rad + faint_init_bearing_rate_rps *
+    #: dt`` of the first: a small drone near the radar's range, detected in 16-36 % of
+    #: frames, scores below ``init_score`` in every one of them (docs/encounters.md)
+    faint_init_hits: int = 4
+    faint_init_window_s: float = 2.0
+    faint_init_bearing_rate_rps: float = 0.05
     #: learn the camera's boresight against the radar's DoA in flight and correct every
     #: camera bearing with it (fusion.boresight; docs/link_budget.md, "Error budget")
     estimate_boresight: bool = False
@@ -154,6 +163,11 @@ class TrackerSettings:
         if not (math.isfinite(self.boresight_prior_sigma_rad)
                 and self.boresight_prior_sigma_rad > 0):
             raise ValueError("TrackerSettings.boresight_prior_sigma_rad must be positive")
+        if not 2 <= self.faint_init_hits <= self.confirm_n:
+            raise ValueError("TrackerSettings needs 2 <= faint_init_hits <= confirm_n")
+        if not (self.faint_init_window_s > 0 and self.faint_init_bearing_rate_rps >= 0):
+            raise ValueError("TrackerSettings needs faint_init_window_s > 0 and "
+                             "faint_init_bearing_rate_rps >= 0")
         if not 1 <= self.confirm_m <= self.confirm_n:
             raise ValueError("TrackerSettings needs 1 <= confirm_m <= confirm_n")
         if not self.init_ranges_m or min(self.init_ranges_m) <= 0:
@@ -275,6 +289,9 @@ class Tracker:
     def __post_init__(self) -> None:
         st = self.settings
         self._initiator = PairInitiator(st.pair_gate_rad, st.pair_window_s)
+        self._faint_initiator = ChainInitiator(st.pair_gate_rad, st.faint_init_window_s,
+                                               st.faint_init_hits,
+                                               st.faint_init_bearing_rate_rps)
         if st.estimate_boresight and self.boresight is None:
             self.boresight = BoresightEstimator(BoresightSettings(
                 prior_sigma_rad=st.boresight_prior_sigma_rad))
@@ -308,12 +325,17 @@ class Tracker:
             if i not in assigned and self._predicted_in_image(tr, t, own):
                 tr.hits.append(False)
             self._note_coverage(tr, t, own, updated=i in assigned)
-        fresh = [d for j, d in enumerate(dets) if not taken[j] and d.score >= st.init_score]
-        for (t1, d1, own1), (t2, d2, own2) in self._initiator.offer(t, fresh, own):
+        fresh = [d for j, d in enumerate(dets) if not taken[j]]
+        starts = [*self._initiator.offer(t, [d for d in fresh if d.score >= st.init_score],
+                                         own),
+                  *self._faint_initiator.offer(t, [d for d in fresh if d.score < st.init_score],
+                                               own)]
+        for (t1, d1, own1), *looks in starts:
             tr = self._start_bank(t1, d1, own1)
-            self._fuse_camera(tr, Measurement(t2, np.array([d2.az_rad, d2.el_rad]),
-                                              np.asarray(d2.cov_rad2) + floor, BEARING, own2,
-                                              "camera"))
+            for tk, dk, ownk in looks:
+                self._fuse_camera(tr, Measurement(tk, np.array([dk.az_rad, dk.el_rad]),
+                                                  np.asarray(dk.cov_rad2) + floor, BEARING, ownk,
+                                                  "camera"))
         self.maintain(t)
 
     def _navigated(self, own: OwnshipState) -> OwnshipState:
