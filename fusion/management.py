@@ -1,21 +1,21 @@
 """Track management: status transitions, deletion, and which duplicates merge.
 
-Status (CONTRACT.md 5): ``tentative`` until ``confirm_m`` of the last ``confirm_n`` frames in
-which the track was inside the image held a detection, *and* the radar has ranged it: a
+Status (CONTRACT.md 5): ``tentative`` until ``confirm_m`` of the last ``confirm_n`` frames
+in which the track was inside the image held a detection, *and* the radar has ranged it: a
 confirmed track asserts a position, and a bearing-only estimate can be a kilometre off in
 range (an intruder beyond radar range stays ``tentative``, published with its bearing and
-``has_range`` false, until the radar reaches it), and a range that came from a dwell cued
-at another track confirms nothing until one of the track's own dwells bears it out
-(``Track.range_unproven``, :mod:`fusion.tracker`). A faint target (a small drone near the radar's
-range, detected in one frame of five or fewer, docs/encounters.md) may never hold
+``has_range`` false, until the radar reaches it), and a range that came from a dwell cued at
+another track confirms nothing until one of the track's own dwells bears it out
+(``Track.range_unproven``, :mod:`fusion.tracker`). A faint target (a small drone near the
+radar's range, detected in one frame of five or fewer, docs/encounters.md) may never hold
 ``confirm_m`` hits among ``confirm_n`` frames; the radar then bears it out instead: a track
-that took ``confirm_m`` camera detections in all (its M-of-N initiation, :mod:`fusion.initiation`)
-and ``radar_confirm_hits`` radar fixes, the last from a dwell cued at it, confirms
-(:func:`radar_borne`): camera clutter does not return radar fixes at its bearing, and a fix
-joins a track only through its DoA, range and rate gates. Without a radar (camera-only
-operation) the camera hits alone confirm. ``confirmed`` tracks without updates for
-``coast_after_s`` are ``coasting``; tracks are ``deleted`` after ``delete_after_s`` without
-updates, when their position uncertainty grows beyond ``max_position_sigma_m``, or
+the camera started that took ``confirm_m`` camera detections in all (its M-of-N initiation,
+:mod:`fusion.initiation`) and ``radar_confirm_hits`` radar fixes, the last from a dwell cued
+at it, confirms (:func:`radar_borne`): camera clutter does not return radar fixes at its
+bearing, and a fix joins a track only through its DoA, range and rate gates. Without a radar
+(camera-only operation) the camera hits alone confirm. ``confirmed`` tracks without updates
+for ``coast_after_s`` are ``coasting``; tracks are ``deleted`` after ``delete_after_s``
+without updates, when their position uncertainty grows beyond ``max_position_sigma_m``, or
 (tentative) after ``tentative_timeout_s`` without an update. A confirmed track whose range
 the tracker has given up (after repeated misses of its cued dwells, :mod:`fusion.tracker`)
 is a bank again and ``tentative`` until re-ranged.
@@ -79,10 +79,12 @@ def next_status(tr: Track, t: float, st, *, radar_available: bool,
 
 
 def radar_borne(tr: Track, st) -> bool:
-    """A faint camera track the radar bears out (module docstring): ``confirm_m`` camera
-    detections in all, and ``radar_confirm_hits`` radar fixes, the last from its own dwell."""
-    return (len(tr.camera_frames) >= st.confirm_m and tr.radar_detections >= st.radar_confirm_hits
-            and not tr.range_unproven)
+    """A faint camera track the radar bears out (module docstring): started by the camera,
+    ``confirm_m`` camera detections in all, and ``radar_confirm_hits`` radar fixes, the
+    last from its own dwell. A track the radar started needs the camera's hits: a few
+    stray camera detections in its gate prove nothing about a fix's origin."""
+    return (tr.camera_started and len(tr.camera_frames) >= st.confirm_m
+            and tr.radar_detections >= st.radar_confirm_hits and not tr.range_unproven)
 
 
 def seen_apart(a: Track, b: Track) -> bool:

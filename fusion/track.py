@@ -240,3 +240,4 @@ class Track:
     sources: set = field(default_factory=set)
     confirmed_t: float | None = None
     camera_looks: deque = field(default_factory=lambda: deque(maxlen=128))
+    camera_started: bool = False  # started by camera initiation (not from a radar fix)

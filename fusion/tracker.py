@@ -407,6 +407,7 @@ class Tracker:
         tr.camera_frames.append(t)
         tr.last_camera_t = tr.last_update_t = t
         tr.sources.add("camera")
+        tr.camera_started = True
         return tr
 
     # ---- radar -------------------------------------------------------------------------
