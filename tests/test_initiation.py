@@ -175,3 +175,53 @@ def test_a_faint_drone_is_ranged_and_confirmed_by_its_deadline():
         confirmed = [t for t in tr.live() if t.status in ("confirmed", "coasting")]
         assert confirmed and all(np.linalg.norm(t.filter.x[:3] - truth(12.0)[:3]) < 50.0
                                  for t in confirmed)
+
+
+def _faint_track(seed=5, frames=45, looks_at=(0, 3, 7, 12, 20, 33)):
+    """A tracker holding one M-of-N track of a drone at 800 m seen only in frames
+    ``looks_at`` of ``frames`` (scores 0.2: below ``init_score``)."""
+    rng = np.random.default_rng(seed)
+    x0 = np.array([800.0, 40.0, -20.0, -10.0, 0.0, 0.0])
+
+    def truth(t):
+        return np.r_[x0[:3] + x0[3:] * t, x0[3:]]
+
+    tr = Tracker()
+    for k in range(frames):
+        t = k / FPS
+        dets = []
+        if k in looks_at:
+            az, el = hx_bearing(truth(t), OWN)
+            dets = [_look(t, az + 3.6e-4 * rng.standard_normal(),
+                          el + 3.6e-4 * rng.standard_normal())]
+        tr.process_camera(t, dets, OWN)
+    return tr, truth, (frames - 1) / FPS
+
+
+def test_the_scheduler_acquires_a_track_by_its_detections_in_all():
+    """Four looks over 2 s started the track; a window of 10 frames never held 3 of them,
+    yet the scheduler gives it an acquisition dwell."""
+    tr, _, t = _faint_track()
+    (track,) = tr.live()
+    assert sum(track.hits) < 3 and len(track.camera_frames) >= 3
+    pick = RadarScheduler(PROFILES["daa24"]).next(tr.live(), t, lambda _t: OWN)
+    assert pick is not None and pick[0] is track
+
+
+def test_the_radar_bears_out_a_faint_camera_track():
+    """Fewer than ``confirm_m`` hits in the last ``confirm_n`` frames: one fix of its own
+    dwell ranges it (tentative), the second confirms it; a track the radar started, with
+    the same camera detections, does not confirm on them."""
+    tr, truth, t = _faint_track()
+    (track,) = tr.live()
+    assert sum(track.hits) < TrackerSettings().confirm_m
+    tr.process_radar(RadarResult(track.track_id, t, OWN, _fix(truth(t)), _doa(truth(t))))
+    assert track.filter.has_range and track.status == "tentative"
+    t2 = t + 1.0
+    tr.process_camera(t2, [], OWN)
+    tr.process_radar(RadarResult(track.track_id, t2, OWN, _fix(truth(t2)), _doa(truth(t2))))
+    assert track.status == "confirmed"
+    track.camera_started = False  # as if the radar had started it
+    track.status = "tentative"
+    tr.maintain(t2)
+    assert track.status == "tentative"
