@@ -16,7 +16,9 @@ bearing, and a fix joins a track only through its DoA, range and rate gates. Wit
 (camera-only operation) the camera hits alone confirm. ``confirmed`` tracks without updates
 for ``coast_after_s`` are ``coasting``; tracks are ``deleted`` after ``delete_after_s``
 without updates, when their position uncertainty grows beyond ``max_position_sigma_m``, or
-(tentative) after ``tentative_timeout_s`` without an update. A confirmed track whose range
+(tentative) after ``tentative_timeout_s`` without an update (``faint_timeout_s`` for a track
+of faint detections: at a detection probability of 0.05 per frame two seconds without one
+come one time in five, four seconds one in twenty). A confirmed track whose range
 the tracker has given up (after repeated misses of its cued dwells, :mod:`fusion.tracker`)
 is a bank again and ``tentative`` until re-ranged.
 
@@ -67,7 +69,8 @@ def next_status(tr: Track, t: float, st, *, radar_available: bool,
         return "tentative"
     ranged = (tr.filter.has_range and not tr.range_unproven) or not radar_available
     if tr.status == "tentative" or not ranged:
-        if seen_idle > st.tentative_timeout_s and tr.status == "tentative":
+        timeout = st.faint_timeout_s if tr.started_by == "chain" else st.tentative_timeout_s
+        if seen_idle > timeout and tr.status == "tentative":
             return "deleted"
         if seen_idle > st.delete_after_s:
             return "deleted"
@@ -83,7 +86,7 @@ def radar_borne(tr: Track, st) -> bool:
     ``confirm_m`` camera detections in all, and ``radar_confirm_hits`` radar fixes, the
     last from its own dwell. A track the radar started needs the camera's hits: a few
     stray camera detections in its gate prove nothing about a fix's origin."""
-    return (tr.camera_started and len(tr.camera_frames) >= st.confirm_m
+    return (tr.started_by != "radar" and len(tr.camera_frames) >= st.confirm_m
             and tr.radar_detections >= st.radar_confirm_hits and not tr.range_unproven)
 
 

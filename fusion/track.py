@@ -240,4 +240,6 @@ class Track:
     sources: set = field(default_factory=set)
     confirmed_t: float | None = None
     camera_looks: deque = field(default_factory=lambda: deque(maxlen=128))
-    camera_started: bool = False  # started by camera initiation (not from a radar fix)
+    #: what started it: "radar" (a fix), "pair" (two-point camera initiation) or "chain"
+    #: (M-of-N initiation of faint detections, :mod:`fusion.initiation`)
+    started_by: str = "radar"

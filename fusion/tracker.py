@@ -142,6 +142,9 @@ class TrackerSettings:
     faint_init_hits: int = 4
     faint_init_window_s: float = 2.0
     faint_init_bearing_rate_rps: float = 0.05
+    #: a tentative track of faint detections is deleted after this without an update
+    #: (``tentative_timeout_s`` for the others; fusion.management)
+    faint_timeout_s: float = 4.0
     #: learn the camera's boresight against the radar's DoA in flight and correct every
     #: camera bearing with it (fusion.boresight; docs/link_budget.md, "Error budget")
     estimate_boresight: bool = False
@@ -178,7 +181,7 @@ class TrackerSettings:
         for key in ("gate_chi2", "doa_gate_chi2", "radar_gate_chi2", "bank_gate_chi2",
                     "merge_gate_chi2",
                     "coast_after_s", "delete_after_s", "radar_only_timeout_s", "history_s",
-                    "coverage_coast_s",
+                    "coverage_coast_s", "faint_timeout_s",
                     "velocity_sigma_mps", "radar_confirm_hits", "range_lost_misses"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"TrackerSettings.{key} must be positive")
@@ -326,12 +329,13 @@ class Tracker:
                 tr.hits.append(False)
             self._note_coverage(tr, t, own, updated=i in assigned)
         fresh = [d for j, d in enumerate(dets) if not taken[j]]
-        starts = [*self._initiator.offer(t, [d for d in fresh if d.score >= st.init_score],
-                                         own),
-                  *self._faint_initiator.offer(t, [d for d in fresh if d.score < st.init_score],
-                                               own)]
-        for (t1, d1, own1), *looks in starts:
+        starts = [("pair", start) for start in self._initiator.offer(
+            t, [d for d in fresh if d.score >= st.init_score], own)]
+        starts += [("chain", start) for start in self._faint_initiator.offer(
+            t, [d for d in fresh if d.score < st.init_score], own)]
+        for started_by, ((t1, d1, own1), *looks) in starts:
             tr = self._start_bank(t1, d1, own1)
+            tr.started_by = started_by
             for tk, dk, ownk in looks:
                 self._fuse_camera(tr, Measurement(tk, np.array([dk.az_rad, dk.el_rad]),
                                                   np.asarray(dk.cov_rad2) + floor, BEARING, ownk,
@@ -407,7 +411,6 @@ class Tracker:
         tr.camera_frames.append(t)
         tr.last_camera_t = tr.last_update_t = t
         tr.sources.add("camera")
-        tr.camera_started = True
         return tr
 
     # ---- radar -------------------------------------------------------------------------

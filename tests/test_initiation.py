@@ -221,7 +221,7 @@ def test_the_radar_bears_out_a_faint_camera_track():
     tr.process_camera(t2, [], OWN)
     tr.process_radar(RadarResult(track.track_id, t2, OWN, _fix(truth(t2)), _doa(truth(t2))))
     assert track.status == "confirmed"
-    track.camera_started = False  # as if the radar had started it
+    track.started_by = "radar"  # as if a fix had started it
     track.status = "tentative"
     tr.maintain(t2)
     assert track.status == "tentative"
