@@ -5,14 +5,18 @@ several intruders to look at, nor how a track's prediction should narrow the sea
 the radar serves two queues, and neither starves the other:
 
 * **Acquisition**: tracks without a range (new camera tracks that took at least
-  ``acquisition_hits`` camera detections, however many frames missed them between: a faint
-  drone detected in one frame of five must not wait for three hits among ten frames,
-  docs/encounters.md; and ranged tracks whose range was dropped) inside the radar's field
-  of view. They are served in order of when they became ready, each moved ahead by
-  at most ``threat_lead_s`` for its threat (a nearly constant bearing, the line of sight
-  rate below ``collision_los_rate_rps``, is a collision course). A failed acquisition is
-  ready again ``acquisition_retry_s`` later (until then it is tried only when the radar
-  has nothing else to do).
+  ``acquisition_hits`` camera detections, however many frames missed them between: a
+  faint drone detected in one frame of five must not wait for three hits among ten
+  frames, docs/encounters.md; and ranged tracks whose range was dropped) inside the
+  radar's field of view. They are served in order of when they became ready, each moved
+  ahead by at most ``threat_lead_s`` for its threat (a nearly constant bearing, the line
+  of sight rate below ``collision_los_rate_rps``, is a collision course), and one started
+  from faint detections (``Track.started_by`` "chain", :mod:`fusion.initiation`) moved
+  back by ``faint_lag_s``: the camera barely sees it, so it is small or far and its dwell
+  less likely to bring a range than a clearly seen track's (busy-sky's 45 m pass
+  waited behind a hovering drone's faint track and missed its deadline by 1.1 s). A
+  failed acquisition is ready again ``acquisition_retry_s`` later (until then it is tried
+  only when the radar has nothing else to do).
 * **Tracking**: ranged tracks inside the field of view and the radar's range, each due
   ``revisit`` after its last dwell, ``revisit = revisit_max_s / threat / (1 + sigma /
   sigma_ref_m)`` clipped to ``[revisit_min_s, revisit_max_s]``, with threat ``1 +
@@ -26,7 +30,8 @@ the other, and with neither ready the radar refines whichever track is due soone
 **The bound.** Let ``T`` be the dwell time, ``N`` the number of tracks waiting for
 acquisition (the intruders in view without a range) and ``R`` the ranged ones. Because
 ``acquisition_retry_s > threat_lead_s``, a track tried after another became ready comes
-back behind it, so every other waiting track is served ahead of it at most once: a track
+back behind it (a faint one's lag included: ``acquisition_retry_s > threat_lead_s +
+faint_lag_s``), so every other waiting track is served ahead of it at most once: a track
 ready for acquisition gets its dwell within ``T (1 + ceil(N / acquisition_share))`` (the
 dwell in progress, then at most ``N`` acquisitions among which the share's tracking dwells
 fall). A due ranged track is revisited within ``T (1 + ceil(R / (1 -
@@ -95,6 +100,7 @@ class SchedulerSettings:
     rate_margin_mps: float = 0.3
     accel_margin_mps2: float = 0.15
     acquisition_hits: int = 3
+    faint_lag_s: float = 0.9
     acquisition_share: float = 0.5
     acquisition_retry_s: float = 2.0
     threat_lead_s: float = 1.0
@@ -115,9 +121,11 @@ class SchedulerSettings:
         if not 0 < self.acquisition_share < 1:
             raise ValueError("SchedulerSettings.acquisition_share must be in (0, 1): "
                              "neither queue may starve")
-        if not self.acquisition_retry_s > self.threat_lead_s >= 0:
-            raise ValueError("SchedulerSettings needs acquisition_retry_s > threat_lead_s >= 0 "
-                             "(the bound on the acquisition wait rests on it)")
+        if not (self.acquisition_retry_s > self.threat_lead_s + self.faint_lag_s
+                and self.threat_lead_s >= 0 and self.faint_lag_s >= 0):
+            raise ValueError("SchedulerSettings needs acquisition_retry_s > threat_lead_s + "
+                             "faint_lag_s, both >= 0 (the bound on the acquisition wait "
+                             "rests on it)")
         if not 0 < self.revisit_min_s <= self.revisit_max_s:
             raise ValueError("SchedulerSettings needs 0 < revisit_min_s <= revisit_max_s")
         for key in ("sigma_k", "max_accel_halfwidth_mps2", "max_rate_halfwidth_mps",
@@ -225,7 +233,8 @@ class RadarScheduler:
                 if len(tr.camera_frames) < st.acquisition_hits:
                     continue  # one camera hit is as likely clutter: wait for more looks
                 ready = self._ready.setdefault(tr.track_id, t0)
-                acq.append((ready, ready - self._acquisition_lead(v, own), v))
+                lag = st.faint_lag_s if tr.started_by == "chain" else 0.0
+                acq.append((ready, ready - self._acquisition_lead(v, own) + lag, v))
                 continue
             self._ready.pop(tr.track_id, None)
             self._tries.pop(tr.track_id, None)
