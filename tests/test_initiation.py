@@ -225,3 +225,33 @@ def test_the_radar_bears_out_a_faint_camera_track():
     track.status = "tentative"
     tr.maintain(t2)
     assert track.status == "tentative"
+
+
+def test_a_track_of_faint_detections_is_acquired_after_a_clearly_seen_one():
+    """Two tracks ready at once: the constant-bearing one leads by its threat; started from
+    faint detections it goes after the crossing one (``faint_lag_s`` 0.9 s outweighs the
+    0.48 s of threat lead between them)."""
+    from fusion import SchedulerSettings
+
+    steady = np.array([800.0, 60.0, -20.0, 0.0, 0.0, 0.0])
+    crossing = np.array([800.0, -80.0, -20.0, 0.0, 20.0, 0.0])
+
+    def at(x, t):
+        return np.r_[x[:3] + x[3:] * t, x[3:]]
+
+    def picks(faint_steady):
+        tr = Tracker()
+        for k in range(6):
+            t = k / FPS
+            tr.process_camera(t, [_look(t, *hx_bearing(at(x, t), OWN), 0.9)
+                                  for x in (steady, crossing)], OWN)
+        by_az = sorted(tr.live(), key=lambda trk: hx_bearing(trk.filter.x, OWN)[0])
+        s_track = by_az[1]  # the steady one bears +4 deg, the crossing one -5 deg
+        if faint_steady:
+            s_track.started_by = "chain"
+        pick = RadarScheduler(PROFILES["daa24"]).next(tr.live(), 5 / FPS, lambda _t: OWN)
+        return pick[0] is s_track
+
+    assert picks(faint_steady=False) and not picks(faint_steady=True)
+    with pytest.raises(ValueError, match="faint_lag_s"):
+        SchedulerSettings(acquisition_retry_s=1.5, threat_lead_s=1.0, faint_lag_s=0.9)
