@@ -48,6 +48,7 @@ class RadarMeasurement:
     z_doa: np.ndarray | None
     r_doa: np.ndarray | None
     dwell_s: float = 0.0
+    snr_db: float = math.nan  # the fix's (``radar.RangeFix.snr_db``)
 
     @classmethod
     def of(cls, fix, doa, range_floor_m: float, rate_floor_mps: float,
@@ -59,11 +60,12 @@ class RadarMeasurement:
         r = np.diag([max(fix.range_std, range_floor_m) ** 2,
                      max(fix.range_rate_std, rate_floor_mps) ** 2])
         dwell_s = 2.0 * float(getattr(fix, "t_ref", 0.0))
+        snr = float(getattr(fix, "snr_db", math.nan))
         if doa is None:
-            return cls(z, r, None, None, dwell_s)
+            return cls(z, r, None, None, dwell_s, snr)
         zd = np.array([doa.az, doa.el], dtype=float)
         rd = np.asarray(doa.cov, dtype=float) + doa_floor
-        return cls(z, r, zd, rd, dwell_s)
+        return cls(z, r, zd, rd, dwell_s, snr)
 
 
 def range_jerk(x: np.ndarray, own: OwnshipState) -> float:

@@ -29,9 +29,16 @@ offered afresh (to the bank it is again; an acquisition that searched every rang
 returned a brighter neighbour refutes nothing): a wrong range is undone by the track's own
 next look instead of confirming the track where it is not and making it take its
 neighbour's fixes from then on (busy-sky's head-on, docs/fusion.md). A ranged track whose
-cued dwells bring it nothing ``range_lost_misses`` times in a row has lost its range (it
-was wrong, or the target manoeuvred out of the windows): it becomes a bank along its
-bearing again, keeps its id, and the scheduler acquires it afresh.
+cued dwells bring it nothing has lost its range (it was wrong, or the target manoeuvred
+out of the windows): it becomes a bank along its bearing again, keeps its id, and the
+scheduler acquires it afresh. How many empty dwells that takes depends on how surely each
+should have seen it: each miss adds ``-ln(1 - P_d)`` to the track's evidence that its range
+is wrong (the log-likelihood ratio of a miss: certain if the range is wrong, ``1 - P_d`` if
+right), ``P_d`` from its last fix's SNR carried to the predicted range by the radar
+equation (``detection_probability``), and the range goes when the evidence reaches that of
+``range_lost_misses`` misses at ``CONFIDENT_PD`` (three at 0.9), or after
+``range_lost_max_misses``: a 2 km aircraft at the edge of the radar's reach (P_d near 0.5)
+lost its range to three unlucky misses and its velocity with it (the copter demo).
 
 Bearings (camera and DoA) are in the frame of the ownship state they come with, the
 measuring sensor's mount frame (:attr:`fusion.models.OwnshipState.bearing_frame`). With
@@ -57,8 +64,20 @@ from fusion.gating import RadarMeasurement, range_rate_cov
 from fusion.imm import DEFAULT_MODELS, IMM
 from fusion.initiation import ChainInitiator, PairInitiator
 from fusion.messages import TrackState, track_state
-from fusion.models import BEARING, RANGE_RATE, OwnshipState, position_fix, with_acceleration
+from fusion.models import (
+    BEARING,
+    POS,
+    RANGE_RATE,
+    OwnshipState,
+    position_fix,
+    with_acceleration,
+)
 from fusion.track import Measurement, RangeBank, Track, TrackFilter, predicted_measurement
+
+#: the detection probability at which ``range_lost_misses`` empty dwells drop a range, and
+#: the most any one miss is credited with (a miss where detection was certain is still
+#: only so much evidence: the target may have turned out of the window)
+CONFIDENT_PD, MAX_PD = 0.9, 0.99
 
 
 @dataclass(frozen=True)
@@ -90,7 +109,11 @@ class TrackerSettings:
     confirm_n: int = 10
     radar_confirm_hits: int = 2  # radar-only tracks: fixes to confirm
     radar_only_timeout_s: float = 12.0  # radar-only tracks: deleted after this without a fix
-    range_lost_misses: int = 3  # consecutive empty cued dwells that drop a track's range
+    #: consecutive empty cued dwells that drop a track's range when each was expected to
+    #: detect it with ``CONFIDENT_PD``; fewer expected, more misses, up to
+    #: ``range_lost_max_misses`` (module docstring)
+    range_lost_misses: int = 3
+    range_lost_max_misses: int = 6
     #: a bank ranged by a dwell cued at another track confirms only once its own dwell
     #: bears the range out, and loses it at its own first empty dwell (module docstring);
     #: False: any range confirms (the tracker before it, for comparisons)
@@ -182,7 +205,8 @@ class TrackerSettings:
                     "merge_gate_chi2",
                     "coast_after_s", "delete_after_s", "radar_only_timeout_s", "history_s",
                     "coverage_coast_s", "faint_timeout_s",
-                    "velocity_sigma_mps", "radar_confirm_hits", "range_lost_misses"):
+                    "velocity_sigma_mps", "radar_confirm_hits", "range_lost_misses",
+                    "range_lost_max_misses"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"TrackerSettings.{key} must be positive")
 
@@ -279,6 +303,10 @@ class Tracker:
     #: callable(range_m) -> P(radar misses a target there): the negative information of a
     #: dwell that saw nothing re-weights a range-parameterised bank
     miss_likelihood: object | None = None
+    #: callable(snr_db) -> P(a cued dwell detects a target at that clairvoyant output SNR):
+    #: what a ranged track's empty dwells are weighed by (module docstring); None: every
+    #: dwell was expected to detect it with ``CONFIDENT_PD``
+    detection_probability: object | None = None
     #: callable(range_m) -> prior weight of a new bank's component at that range
     range_prior: object | None = None
     id_prefix: str = "T"  # track ids are the prefix and a four-digit (or longer) number
@@ -476,6 +504,9 @@ class Tracker:
         tr.filter.add(Measurement(res.t_s, m.z_rr, r, RANGE_RATE, res.own, "radar"))
         tr.radar_detections += 1
         tr.radar_misses = 0
+        tr.miss_evidence = 0.0
+        if math.isfinite(m.snr_db):
+            tr.fix_snr_db, tr.fix_range_m = m.snr_db, float(m.z_rr[0])
         tr.last_radar_t = max(tr.last_radar_t, res.t_s)
         tr.last_update_t = max(tr.last_update_t, res.t_s)
         tr.sources.add("radar")
@@ -499,8 +530,23 @@ class Tracker:
 
                 tr.filter.state.reweight(miss)
             return
-        if tr.radar_misses >= self.settings.range_lost_misses:
+        tr.miss_evidence -= math.log1p(-min(self._expected_pd(tr, res), MAX_PD))
+        st = self.settings
+        enough = -st.range_lost_misses * math.log1p(-CONFIDENT_PD) * (1.0 - 1e-9)
+        if tr.miss_evidence >= enough or tr.radar_misses >= st.range_lost_max_misses:
             self._drop_range(tr, res.t_s, res.own)
+
+    def _expected_pd(self, tr: Track, res: RadarResult) -> float:
+        """The probability that the dwell of ``res`` would have detected ``tr`` were its
+        range right: its last fix's SNR carried to the predicted range by the radar
+        equation (``-40 log10`` of the range ratio) through ``detection_probability``;
+        ``CONFIDENT_PD`` without one or without a fix's SNR."""
+        if self.detection_probability is None or not math.isfinite(tr.fix_snr_db):
+            return CONFIDENT_PD
+        x, _ = tr.filter.predicted(max(res.t_s, tr.filter.t))
+        rng = max(float(np.linalg.norm(x[POS] - res.own.position_ned_m)), 1.0)
+        snr = tr.fix_snr_db - 40.0 * math.log10(rng / max(tr.fix_range_m, 1.0))
+        return float(self.detection_probability(snr))
 
     def _drop_range(self, tr: Track, t: float, own: OwnshipState) -> None:
         """A bank along the track's bearing at ``t`` replaces its ranged filter."""
@@ -509,6 +555,7 @@ class Tracker:
         tr.filter = TrackFilter(self._bank(float(z[0]), float(z[1]), s, own),
                                 max(t, tr.filter.t), self.settings.history_s)
         tr.radar_misses = 0
+        tr.miss_evidence = 0.0
         tr.radar_tries = 0
         tr.range_unproven = False
 

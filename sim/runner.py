@@ -44,7 +44,12 @@ from fusion.scheduler import RadarScheduler, SchedulerSettings
 from fusion.tracker import RadarResult, Tracker, TrackerSettings
 from radar import PROFILES, Cue, RadarProfile, RangeSettings
 from sim.scenario import Ownship, Scenario
-from sim.sensors import OwnshipSnapshot, RadarObservation, ScenarioSensors
+from sim.sensors import (
+    OwnshipSnapshot,
+    RadarObservation,
+    ScenarioSensors,
+    detection_probability,
+)
 from vision import CameraModel, DetectorSettings
 
 log = logging.getLogger(__name__)
@@ -81,12 +86,13 @@ class RunSettings:
 
 def make_tracker(sensors: ScenarioSensors, settings: RunSettings) -> Tracker:
     """The tracker of a run: its settings and the sensor models it consults (the camera's
-    image bounds, both sensors' coverage, the radar's miss probability, the camera's
-    detectability by range).
+    image bounds, both sensors' coverage, the radar's miss probability by range and its
+    detection probability by SNR, the camera's detectability by range).
     Replay builds it the same way."""
     return Tracker(settings.tracker, in_image=sensors.in_image, in_coverage=sensors.in_coverage,
                    radar_available=settings.mode != "camera",
                    miss_likelihood=sensors.miss_likelihood,
+                   detection_probability=detection_probability,
                    range_prior=sensors.detectability, id_prefix=settings.track_id_prefix)
 
 

@@ -59,6 +59,13 @@ from vision import CameraModel, DetectorSettings, SyntheticDetector
 MEASUREMENT_MODEL_FIT = (14.6, 0.8)
 
 
+def detection_probability(snr_db: float) -> float:
+    """P(a dwell detects a target at clairvoyant output SNR ``snr_db`` within 1 m): the
+    logistic ``MEASUREMENT_MODEL_FIT``, what the measurement-level radar draws by."""
+    mid, width = MEASUREMENT_MODEL_FIT
+    return 0.5 * (1.0 + math.tanh((snr_db - mid) / (2.0 * width)))  # the logistic, any SNR
+
+
 @dataclass(frozen=True)
 class RadarObservation:
     """One dwell's outcome: the strongest fix (``t_ref`` in scenario time), its DoA, the
@@ -277,8 +284,7 @@ class ScenarioSensors:
             return 1.0
         snr_db = float(link_budget.per_sample_snr_db(self.profile, max(range_m, 1.0), rcs_m2)
                        + link_budget.coherent_gain_db(self.profile))
-        mid, width = MEASUREMENT_MODEL_FIT
-        return max(0.05, 1.0 - 1.0 / (1.0 + math.exp(-(snr_db - mid) / width)))
+        return max(0.05, 1.0 - detection_probability(snr_db))
 
     def detectability(self, range_m: float, span_m: float = 2.0) -> float:
         """P(the camera detects a ``span_m`` object at ``range_m``): the prior of a new
@@ -409,8 +415,7 @@ class ScenarioSensors:
         snr_db = float(link_budget.per_sample_snr_db(
             self.profile, rng, intr.dwell_rcs(self._rng), self.profile.mounting_matrix.T @ rel
             / rng) + link_budget.coherent_gain_db(self.profile))
-        mid, width = MEASUREMENT_MODEL_FIT
-        if self._rng.random() > 1 / (1 + math.exp(-(snr_db - mid) / width)):
+        if self._rng.random() > detection_probability(snr_db):
             return miss, None
         rs, vs = tone_crlb(self.profile, 10 ** (snr_db / 10))
         fix = RangeFix(True, rng + rs * self._rng.standard_normal(),

@@ -40,7 +40,7 @@ LEVEL = dataclasses.replace(COPTER, camera=Installation(), radar=Installation(),
 INTRUDERS = [i.id for i in COPTER.intruders]
 NEAR_M = 150.0  # a report is of an intruder within this of its truth (as the e2e tests)
 HOME = GeodeticOrigin(-35.363261, 149.165230, 584.0)  # ArduPilot SITL's CMAC field
-LIVE_S = 16.0
+LIVE_S = 24.0
 BRAKE = (7.0, 9.0)  # live flight seconds pitched up
 
 
@@ -134,13 +134,17 @@ def test_stabilised_mount_reports_every_intruder_of_the_demo(flights):
 
 
 def test_body_fixed_level_sensors_lose_the_intruders_and_say_so(flights):
-    """Nose down 30-41 deg the level camera looks at the ground: the drone and the light
-    aircraft are never reported; the status counts the episodes of the direction of flight
-    outside the camera's image (one warning logged per episode) and their time."""
+    """Nose down 30-41 deg the level camera looks at the ground: the light aircraft, ahead
+    beyond the camera's image from the start, is never reported, and nothing is reported
+    away from every intruder (the drone, seen faintly before the pitch-down, may be held by
+    the radar alone near its truth); the status counts the episodes of the direction of
+    flight outside the camera's image (one warning logged per episode) and their time."""
     f = flights["level"]
     assert f["proc"].returncode == 0, f["proc"].stderr[-3000:]
     icao = _reported(f["record"])
-    assert not icao["drone-1"] and not icao["aircraft-1"], icao
+    assert not icao["aircraft-1"], icao
+    received = {m.ICAO_address for _, m in f["ap"].messages("ADSB_VEHICLE")}
+    assert received <= set().union(*icao.values()), (received, icao)
     st = _last_status(f["record"])
     cov = st["coverage"]
     assert cov["camera"] is False and cov["radar"] is True and cov["ahead"] is False

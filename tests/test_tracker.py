@@ -349,6 +349,37 @@ def test_a_ranged_track_whose_dwells_keep_missing_is_acquired_afresh():
     assert pick[0] is track and pick[1].range_window is None
 
 
+@pytest.mark.parametrize("pd,drops_at", [(0.9, 3), (0.99, 2), (0.999, 2), (0.7, 6),
+                                         (0.5, 6)])
+def test_empty_dwells_drop_a_range_by_how_surely_they_should_have_seen_it(pd, drops_at):
+    """Each miss adds ``-ln(1 - P_d)`` (P_d capped at 0.99); the range goes at the evidence
+    of three misses at 0.9, or at the sixth: P_d 0.9 three, 0.99 two (ln 100 > 1.5 ln 10),
+    0.7 five would do (5 x 1.20 < 6.91 < 6 x 1.20: six), 0.5 the cap. The SNR asked is the
+    fix's carried to the predicted range by ``-40 log10`` of the ratio."""
+    x0 = np.array([600.0, 40.0, -20.0, 30.0, 0.0, 0.0])  # receding
+    tr, track, t = _ranged_track(x0)
+    asked = []
+
+    def p_d(snr):
+        asked.append(snr)
+        return pd
+
+    tr.detection_probability = p_d
+    x = states(x0, t + 0.1)
+    f = _fix_of(x)
+    f.snr_db = 20.0
+    assert tr.process_radar(RadarResult(track.track_id, t + 0.1, OWN, f, _doa_at(x)))
+    r_fix = f.range
+    for k in range(1, 8):
+        tr.process_radar(RadarResult(track.track_id, t + 0.1 + k, OWN, MISS))
+        if not track.filter.has_range:
+            break
+        tr.process_camera(t + 0.1 + k, [det(states(x0, t + 0.1 + k), t + 0.1 + k)], OWN)
+    assert k == drops_at
+    r_first = float(np.linalg.norm(states(x0, t + 1.1)[:3]))
+    assert asked[0] == pytest.approx(20.0 - 40 * math.log10(r_first / r_fix), abs=0.05)
+
+
 def test_tracks_seen_apart_by_the_camera_never_merge():
     """Two ranged tracks inseparable in position and velocity merge (a duplicate), unless
     both took a detection of one camera frame (two intruders)."""
