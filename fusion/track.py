@@ -234,11 +234,11 @@ class Track:
     radar_tries: int = 0
     radar_detections: int = 0
     radar_misses: int = 0
-    #: ``-sum ln P(miss | range right)`` over those misses, and the last fix's SNR (dB) and
-    #: range (m) that predict it (:mod:`fusion.tracker`)
+    #: ``-sum ln P(miss | range right)`` over those misses, and the fixes' mean SNR
+    #: brought to 1 km by the radar equation (linear, ``SNR (r / 1 km)^4``, averaged over
+    #: ``SNR_MEMORY`` fixes) that predicts it (:mod:`fusion.tracker`)
     miss_evidence: float = 0.0
-    fix_snr_db: float = math.nan
-    fix_range_m: float = math.nan
+    snr_at_km: float = math.nan
     range_unproven: bool = False
     hidden_s: float = 0.0
     last_coverage_t: float | None = None

@@ -35,10 +35,12 @@ scheduler acquires it afresh. How many empty dwells that takes depends on how su
 should have seen it: each miss adds ``-ln(1 - P_d)`` to the track's evidence that its range
 is wrong (the log-likelihood ratio of a miss: certain if the range is wrong, ``1 - P_d`` if
 right), ``P_d`` from its last fix's SNR carried to the predicted range by the radar
-equation (``detection_probability``), and the range goes when the evidence reaches that of
-``range_lost_misses`` misses at ``CONFIDENT_PD`` (three at 0.9), or after
-``range_lost_max_misses``: a 2 km aircraft at the edge of the radar's reach (P_d near 0.5)
-lost its range to three unlucky misses and its velocity with it (the copter demo).
+equation (``detection_probability``), and the range goes after at least
+``range_lost_misses`` misses once the evidence reaches that of as many at ``CONFIDENT_PD``
+(three at 0.9 or more), or after ``range_lost_max_misses``: a 2 km aircraft at the edge of
+the radar's reach (P_d near 0.5) lost its range to three unlucky misses and its velocity
+with it (the copter demo). (Dropping sooner where detection was near certain, two misses
+at 0.99, doubled the encounters' track breaks.)
 
 Bearings (camera and DoA) are in the frame of the ownship state they come with, the
 measuring sensor's mount frame (:attr:`fusion.models.OwnshipState.bearing_frame`). With
@@ -78,6 +80,24 @@ from fusion.track import Measurement, RangeBank, Track, TrackFilter, predicted_m
 #: the most any one miss is credited with (a miss where detection was certain is still
 #: only so much evidence: the target may have turned out of the window)
 CONFIDENT_PD, MAX_PD = 0.9, 0.99
+#: fixes over which a track's mean SNR is averaged (an exponential moving mean)
+SNR_MEMORY = 4
+#: the mean over an exponential RCS ``x = e^u`` on a grid in ``u`` (density ``e^(u - e^u)``,
+#: its mass outside [-16, 3] below 1e-7), trapezoid weights
+_LOG_X = np.linspace(-16.0, 3.0, 384)
+_LOG_W = np.exp(_LOG_X - np.exp(_LOG_X)) * (_LOG_X[1] - _LOG_X[0])
+_LOG_W[[0, -1]] /= 2
+_LOG_W /= _LOG_W.sum()
+
+
+def fluctuating_pd(pd_of_snr, mean_snr_db: float) -> float:
+    """``E[pd_of_snr(mean + 10 log10 x)]`` over ``x ~ Exp(1)``: the detection probability of
+    a Swerling 1 target (its RCS exponential from dwell to dwell) at a mean SNR, by the
+    trapezoid rule in ``ln x``. A fix's SNR is one draw: a 2 km aircraft fixed at
+    18-20 dB was missed in half its dwells, as a Swerling 1 target of that mean SNR is
+    (``1 - exp(-10^((14.6 - 18) / 10))`` = 0.37 of them below the detection curve's middle)."""
+    db = mean_snr_db + _LOG_X * (10 / math.log(10))
+    return float(_LOG_W @ np.array([pd_of_snr(float(v)) for v in db]))
 
 
 @dataclass(frozen=True)
@@ -506,7 +526,9 @@ class Tracker:
         tr.radar_misses = 0
         tr.miss_evidence = 0.0
         if math.isfinite(m.snr_db):
-            tr.fix_snr_db, tr.fix_range_m = m.snr_db, float(m.z_rr[0])
+            at_km = 10 ** (m.snr_db / 10) * (float(m.z_rr[0]) / 1000.0) ** 4
+            tr.snr_at_km = at_km if not math.isfinite(tr.snr_at_km) else (
+                tr.snr_at_km + (at_km - tr.snr_at_km) / SNR_MEMORY)
         tr.last_radar_t = max(tr.last_radar_t, res.t_s)
         tr.last_update_t = max(tr.last_update_t, res.t_s)
         tr.sources.add("radar")
@@ -533,20 +555,22 @@ class Tracker:
         tr.miss_evidence -= math.log1p(-min(self._expected_pd(tr, res), MAX_PD))
         st = self.settings
         enough = -st.range_lost_misses * math.log1p(-CONFIDENT_PD) * (1.0 - 1e-9)
-        if tr.miss_evidence >= enough or tr.radar_misses >= st.range_lost_max_misses:
+        if tr.radar_misses >= st.range_lost_misses and (
+                tr.miss_evidence >= enough or tr.radar_misses >= st.range_lost_max_misses):
             self._drop_range(tr, res.t_s, res.own)
 
     def _expected_pd(self, tr: Track, res: RadarResult) -> float:
         """The probability that the dwell of ``res`` would have detected ``tr`` were its
-        range right: its last fix's SNR carried to the predicted range by the radar
-        equation (``-40 log10`` of the range ratio) through ``detection_probability``;
-        ``CONFIDENT_PD`` without one or without a fix's SNR."""
-        if self.detection_probability is None or not math.isfinite(tr.fix_snr_db):
+        range right: the mean SNR of its fixes carried to the predicted range by the radar
+        equation, through ``detection_probability`` averaged over a Swerling 1 target's
+        dwell-to-dwell fluctuation (:func:`fluctuating_pd`); ``CONFIDENT_PD`` without a
+        ``detection_probability`` or a fix's SNR."""
+        if self.detection_probability is None or not math.isfinite(tr.snr_at_km):
             return CONFIDENT_PD
         x, _ = tr.filter.predicted(max(res.t_s, tr.filter.t))
         rng = max(float(np.linalg.norm(x[POS] - res.own.position_ned_m)), 1.0)
-        snr = tr.fix_snr_db - 40.0 * math.log10(rng / max(tr.fix_range_m, 1.0))
-        return float(self.detection_probability(snr))
+        snr_db = 10 * math.log10(max(tr.snr_at_km, 1e-30) / (rng / 1000.0) ** 4)
+        return fluctuating_pd(self.detection_probability, snr_db)
 
     def _drop_range(self, tr: Track, t: float, own: OwnshipState) -> None:
         """A bank along the track's bearing at ``t`` replaces its ranged filter."""

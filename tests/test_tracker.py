@@ -7,6 +7,7 @@ import pytest
 
 from fusion import RadarResult, RadarScheduler, Tracker, TrackerSettings, track_state
 from fusion.models import OwnshipState, hx_bearing, hx_range_rate
+from fusion.tracker import fluctuating_pd
 from radar import PROFILES
 from vision import CameraDetection
 
@@ -349,13 +350,13 @@ def test_a_ranged_track_whose_dwells_keep_missing_is_acquired_afresh():
     assert pick[0] is track and pick[1].range_window is None
 
 
-@pytest.mark.parametrize("pd,drops_at", [(0.9, 3), (0.99, 2), (0.999, 2), (0.7, 6),
+@pytest.mark.parametrize("pd,drops_at", [(0.9, 3), (0.99, 3), (0.8, 5), (0.7, 6),
                                          (0.5, 6)])
 def test_empty_dwells_drop_a_range_by_how_surely_they_should_have_seen_it(pd, drops_at):
-    """Each miss adds ``-ln(1 - P_d)`` (P_d capped at 0.99); the range goes at the evidence
-    of three misses at 0.9, or at the sixth: P_d 0.9 three, 0.99 two (ln 100 > 1.5 ln 10),
-    0.7 five would do (5 x 1.20 < 6.91 < 6 x 1.20: six), 0.5 the cap. The SNR asked is the
-    fix's carried to the predicted range by ``-40 log10`` of the ratio."""
+    """Each miss adds ``-ln(1 - P_d)``; the range goes after at least three misses once the
+    evidence is that of three at 0.9 (6.91), or at the sixth: P_d 0.9 and 0.99 three, 0.8
+    five (4 x 1.61 < 6.91 < 5 x 1.61), 0.7 six (5 x 1.20 < 6.91), 0.5 the cap. The SNR asked
+    is the fix's carried to the predicted range by ``-40 log10`` of the ratio."""
     x0 = np.array([600.0, 40.0, -20.0, 30.0, 0.0, 0.0])  # receding
     tr, track, t = _ranged_track(x0)
     asked = []
@@ -377,7 +378,22 @@ def test_empty_dwells_drop_a_range_by_how_surely_they_should_have_seen_it(pd, dr
         tr.process_camera(t + 0.1 + k, [det(states(x0, t + 0.1 + k), t + 0.1 + k)], OWN)
     assert k == drops_at
     r_first = float(np.linalg.norm(states(x0, t + 1.1)[:3]))
-    assert asked[0] == pytest.approx(20.0 - 40 * math.log10(r_first / r_fix), abs=0.05)
+    # the quadrature's last node is the mean SNR plus 3 nepers of RCS (13.03 dB)
+    mean_first = max(asked[:384]) - 30 / math.log(10)
+    assert mean_first == pytest.approx(20.0 - 40 * math.log10(r_first / r_fix), abs=0.05)
+
+
+@pytest.mark.parametrize("mean_db", [10.0, 14.0, 20.0, 30.0])
+def test_a_fluctuating_targets_detection_probability_is_the_swerling_1_closed_form(mean_db):
+    """With the detection curve ``1 - exp(-10^((snr - 15) / 10))``, a Swerling 1 target
+    (exponential RCS ``x``) of mean SNR ``S`` is detected with ``E[1 - exp(-c x)] =
+    c / (1 + c)``, ``c = 10^((S - 15) / 10)``; a step at 15 dB gives ``exp(-1 / c)`` (within
+    the grid's step)."""
+    c = 10 ** ((mean_db - 15.0) / 10)
+    got = fluctuating_pd(lambda snr: 1.0 - math.exp(-10 ** ((snr - 15.0) / 10)), mean_db)
+    assert got == pytest.approx(c / (1 + c), abs=1e-6)
+    step = fluctuating_pd(lambda snr: float(snr >= 15.0), mean_db)
+    assert step == pytest.approx(math.exp(-1 / c), abs=1e-2)
 
 
 def test_tracks_seen_apart_by_the_camera_never_merge():
