@@ -8,10 +8,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, RadarScheduler, Tracker, TrackerSettings
 from fusion.initiation import ChainInitiator, chain_detection_probability, chain_false_probability
-from fusion.models import OwnshipState, hx_bearing, hx_range_rate
+from fusion.models import OwnshipState, hx_bearing
 from radar import PROFILES
 from vision import CameraDetection
 
@@ -107,14 +108,11 @@ def test_a_chain_needs_its_hits_in_distinct_frames_and_inside_the_growing_gate()
 
 
 def _fix(x):
-    r, v = hx_range_rate(x, OWN)
-    return SimpleNamespace(detected=True, range=r, range_rate=v, range_std=0.3,
-                           range_rate_std=0.05)
+    return fix_of(x, OWN)
 
 
 def _doa(x):
-    az, el = hx_bearing(x, OWN)
-    return SimpleNamespace(az=az, el=el, cov=np.eye(2) * 1e-4)
+    return doa_of(x, OWN)
 
 
 def _drone_run(seed, settings=None, t_end=12.0):

@@ -2,13 +2,13 @@
 a cue asks, and acquisitions beside a beam-sharing neighbour (fusion.scheduler)."""
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, RadarScheduler, SchedulerSettings, Tracker, TrackerSettings
-from fusion.models import OwnshipState, hx_bearing, hx_range_rate
+from fusion.models import OwnshipState, hx_bearing
 from radar import PROFILES
 from vision import CameraDetection
 
@@ -23,14 +23,11 @@ def _det(x, t):
 
 
 def _fix(x):
-    r, v = hx_range_rate(x, OWN)
-    return SimpleNamespace(detected=True, range=r, range_rate=v, range_std=0.3,
-                           range_rate_std=0.05)
+    return fix_of(x, OWN)
 
 
 def _doa(x):
-    az, el = hx_bearing(x, OWN)
-    return SimpleNamespace(az=az, el=el, cov=np.eye(2) * 1e-4)
+    return doa_of(x, OWN)
 
 
 def _at(x, t):
