@@ -33,9 +33,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from frames import wrap_angle
+
 
 def _separation_rad(a, b) -> float:
-    daz = (a.az_rad - b.az_rad + math.pi) % (2 * math.pi) - math.pi
+    """Two detections' angular separation (small angles: the gates are a few degrees)."""
+    daz = float(wrap_angle(a.az_rad - b.az_rad))
     return math.hypot(daz * math.cos(a.el_rad), a.el_rad - b.el_rad)
 
 
