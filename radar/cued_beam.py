@@ -115,7 +115,10 @@ def clutter_adaptive_beam(spectra: np.ndarray, matched: np.ndarray, noise_bin: f
     outer, n_out = window(window_bins)
     inner, n_in = window(guard_bins)
     cov = (outer - inner) / np.maximum(n_out - n_in, 1.0)[:, None, None]
-    cov += loading * noise_bin * np.eye(n_rx)
+    # the load keeps R invertible where the data has no noise floor (an empty or noiseless
+    # cube: then w is the matched vector wherever the data are empty)
+    power = float(np.mean(np.einsum("sii->s", raw).real)) / n_rx
+    cov += max(loading * noise_bin, 1e-12 * power, 1e-30) * np.eye(n_rx)
     w = np.linalg.solve(cov, np.broadcast_to(a, (n_s, n_rx))[..., None])[..., 0]
     gain = w.conj() @ a  # (n_s,) w^H a
     w *= (np.conj(gain) / np.abs(gain))[:, None] / np.linalg.norm(w, axis=1)[:, None]

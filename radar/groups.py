@@ -203,7 +203,9 @@ def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | No
     fine = group_spectra(spec, n, 2 * n)  # (G, 2N, n_s)
     del spec
     g = fine.shape[0]
-    fine /= float(np.median(fine)) / math.log(2)
+    # unit-mean noise per cell (a near-empty beam, whose median is 0, by its mean instead)
+    level = float(np.median(fine)) / math.log(2)
+    fine /= level if level > 0 else max(float(np.mean(fine)), 1e-30)
     n_fine = fine.shape[1]
     coarse = np.ascontiguousarray(fine[:, ::2])  # the plain N-point group FFT
     span, dr = profile.rate_span, profile.range_bin

@@ -62,3 +62,18 @@ def test_a_clutter_band_is_nulled_as_the_closed_form_weight_does():
     assert got_power == pytest.approx(want_power, rel=0.05)
     matched_power = 1.0 + p_c * abs(np.vdot(a, b)) ** 2
     assert 10 * np.log10(matched_power / got_power) > 15.0
+
+
+def test_an_empty_cube_with_platform_motion_is_no_target_not_an_error():
+    """An all-zero cube (no noise floor, a zero covariance) and one lone sample: the
+    adaptive beam stays defined and the dwell reports nothing (CONTRACT.md 3)."""
+    from radar import estimate_range
+    from sim import clutter_cases as cc
+    q = P.with_(samples_per_chirp=500, sample_rate=0.5e6, chirps_per_dwell=64, name="q24")
+    cube = np.zeros(q.cube_shape, np.complex64)
+    assert not estimate_range(cube, q, cc.clutter_cue()).detected
+    cube[0, 0, 0] = 1.0
+    assert not estimate_range(cube, q, cc.clutter_cue()).detected
+    x = clutter_adaptive_beam(range_spectra(np.zeros((P.n_rx, 4, 64), np.complex64)),
+                              np.ones(P.n_rx) / np.sqrt(P.n_rx), 0.0, 1)
+    assert np.all(x == 0)
