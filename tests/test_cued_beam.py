@@ -77,3 +77,14 @@ def test_an_empty_cube_with_platform_motion_is_no_target_not_an_error():
     x = clutter_adaptive_beam(range_spectra(np.zeros((P.n_rx, 4, 64), np.complex64)),
                               np.ones(P.n_rx) / np.sqrt(P.n_rx), 0.0, 1)
     assert np.all(x == 0)
+
+
+def test_a_non_finite_cube_with_platform_motion_is_a_value_error():
+    """The adaptive path checks the cube as the matched one does (CONTRACT.md 3)."""
+    from radar import estimate_range
+    from sim import clutter_cases as cc
+    q = P.with_(samples_per_chirp=500, sample_rate=0.5e6, chirps_per_dwell=64, name="q24")
+    cube = _noise(np.random.default_rng(0), q.cube_shape).astype(np.complex64)
+    cube[3, 5, 7] = np.inf
+    with pytest.raises(ValueError, match="non-finite"):
+        estimate_range(cube, q, cc.clutter_cue())
