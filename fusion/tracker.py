@@ -181,7 +181,13 @@ class TrackerSettings:
     #: track starts from ``faint_init_hits`` of them in distinct frames within
     #: ``faint_init_window_s``, each within ``pair_gate_rad + faint_init_bearing_rate_rps *
     #: dt`` of the first: a small drone near the radar's range, detected in 16-36 % of
-    #: frames, scores below ``init_score`` in every one of them (docs/encounters.md)
+    #: frames, scores below ``init_score`` in every one of them (docs/encounters.md). Off by
+    #: default: over the ground it starts a faint drone's track seconds before the drone's
+    #: own echo is found, and its early acquisition took a ground fix that passed the
+    #: radar's clutter check (ground-acceptance: the drone confirmed at 25.5 s, not 10-11,
+    #: 7 messages far from every intruder); on it ranges 95 of 97 required intruders of
+    #: the encounter set in time, off 84 (docs/encounters.md)
+    faint_initiation: bool = False
     faint_init_hits: int = 4
     faint_init_window_s: float = 2.0
     faint_init_bearing_rate_rps: float = 0.05
@@ -379,8 +385,9 @@ class Tracker:
         fresh = [d for j, d in enumerate(dets) if not taken[j]]
         starts = [("pair", start) for start in self._initiator.offer(
             t, [d for d in fresh if d.score >= st.init_score], own)]
-        starts += [("chain", start) for start in self._faint_initiator.offer(
-            t, [d for d in fresh if d.score < st.init_score], own)]
+        if st.faint_initiation:
+            starts += [("chain", start) for start in self._faint_initiator.offer(
+                t, [d for d in fresh if d.score < st.init_score], own)]
         for started_by, ((t1, d1, own1), *looks) in starts:
             tr = self._start_bank(t1, d1, own1)
             tr.started_by = started_by

@@ -18,6 +18,8 @@ from vision import CameraDetection
 
 OWN = OwnshipState(0.0, np.zeros(3), np.zeros(3), np.eye(3))
 COV = np.eye(2) * (3.6e-4) ** 2
+#: the tracker with the M-of-N initiation of faint detections on (off by default)
+FAINT = TrackerSettings(faint_initiation=True)
 FPS = 15.0
 GATE, WINDOW, RATE = 0.03, 2.0, 0.05
 
@@ -122,7 +124,7 @@ def _drone_run(seed, settings=None, t_end=12.0):
     and returns the drone's fix when the cue points within 1 deg of it. Returns the
     tracker, the drone's truth and the first time it was confirmed with a range."""
     rng = np.random.default_rng(seed)
-    st = settings or TrackerSettings()
+    st = settings or FAINT
     tr = Tracker(st)
     sched = RadarScheduler(PROFILES["daa24"])
     x0 = np.array([900.0, 60.0, -30.0, -15.0, -1.0, 0.0])
@@ -165,11 +167,12 @@ def test_a_faint_drone_is_ranged_and_confirmed_by_its_deadline():
     """Every detection of the drone scores below ``init_score``, so the two-point rule
     alone never starts its track (the tracker before the M-of-N path); it holds 4 hits in
     10 frames too rarely to confirm on the camera's hits. Now it is acquired and the radar
-    bears it out within seconds, and no clutter track is ever confirmed."""
-    st = TrackerSettings()
+    bears it out within seconds, and no clutter track is ever confirmed. Without it (the
+    default, ``faint_initiation`` False: TrackerSettings) the drone is never confirmed."""
     for seed in range(3):
-        tr, truth, first = _drone_run(seed, st)
+        tr, truth, first = _drone_run(seed, FAINT)
         assert first is not None and first < 5.0, (seed, first)
+        assert _drone_run(seed, TrackerSettings())[2] is None
         confirmed = [t for t in tr.live() if t.status in ("confirmed", "coasting")]
         assert confirmed and all(np.linalg.norm(t.filter.x[:3] - truth(12.0)[:3]) < 50.0
                                  for t in confirmed)
@@ -184,7 +187,7 @@ def _faint_track(seed=5, frames=45, looks_at=(0, 3, 7, 12, 20, 33)):
     def truth(t):
         return np.r_[x0[:3] + x0[3:] * t, x0[3:]]
 
-    tr = Tracker()
+    tr = Tracker(FAINT)
     for k in range(frames):
         t = k / FPS
         dets = []
