@@ -66,6 +66,8 @@ def add_parser(sub) -> None:
                      help="stop an encounter above this resident memory (4096)")
     run.add_argument("--only", nargs="+", metavar="NAME", help="these encounters only")
     run.add_argument("--limit", type=_positive(int), metavar="K", help="the first K only")
+    run.add_argument("--config", metavar="FILE",
+                     help="a daa.toml every encounter's run reads (e.g. [tracker] settings)")
     run.set_defaults(func=_run)
 
     rep = esub.add_parser("report", help="table, CSV and plots from the results")
@@ -127,10 +129,15 @@ def fork_launch(argv: list[str], log_path: str) -> int:
 def _run(args) -> int:
     from sim.encounter_campaign import run_campaign
 
+    if args.config is not None:
+        from daa.config import load_config
+
+        load_config(args.config)  # ValueError naming the problem: exit 2 with its message
+
     out = run_campaign(args.dir, args.radar_model, workers=args.workers,
                        scheduler=args.scheduler, timeout_s=args.timeout,
                        memory_cap_mb=args.memory_cap, only=args.only, limit=args.limit,
-                       launcher=fork_launch if args.radar_model == "measurement"
+                       config=args.config, launcher=fork_launch if args.radar_model == "measurement"
                        and not args.scheduler else None)
     sys.stdout.write((out / "summary.md").read_text(encoding="utf-8"))
     print(f"\nresults, CSV and plots in {out}")

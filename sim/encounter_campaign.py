@@ -87,11 +87,13 @@ def _rss_mb(pid: int) -> float:
     return 0.0
 
 
-def app_argv(scenario_path: Path, record: Path, radar_model: str) -> list[str]:
-    """The ``daa`` arguments of one encounter's run (module docstring)."""
+def app_argv(scenario_path: Path, record: Path, radar_model: str,
+             config: str | None = None) -> list[str]:
+    """The ``daa`` arguments of one encounter's run (module docstring), with ``--config``
+    when the campaign has one."""
     return ["run", "--scenario", str(scenario_path), "--fast", "--no-zenoh", "--no-mavlink",
             "--status", "off", "--log-level", "warning", "--record", str(record),
-            "--radar-model", radar_model]
+            "--radar-model", radar_model, *(["--config", str(config)] if config else [])]
 
 
 def spawn(argv: list[str], log_path: str) -> int:
@@ -244,7 +246,7 @@ def run_encounter(task: dict) -> dict:
         scen, rec, log_path = tmp / task["file"], tmp / "run.jsonl", tmp / "run.log"
         scen.write_text(task["toml"], encoding="utf-8")
         try:
-            out |= _run_app(app_argv(scen, rec, task["radar_model"]),
+            out |= _run_app(app_argv(scen, rec, task["radar_model"], task.get("config")),
                             task.get("launcher") or spawn, task["timeout_s"],
                             task["memory_cap_mb"], log_path)
         except OSError as exc:
@@ -266,10 +268,12 @@ def run_campaign(directory: str | Path, radar_model: str = "signal", *,
                  workers: int | None = None, scheduler: str | None = None,
                  timeout_s: float | None = None, memory_cap_mb: float = DEFAULT_MEMORY_CAP_MB,
                  only: list[str] | None = None, limit: int | None = None,
-                 launcher=None) -> Path:
+                 config: str | None = None, launcher=None) -> Path:
     """Run the set in ``directory`` (``daa encounters generate``) with ``radar_model``;
     encounters that already have a result are skipped. ``only`` names encounters,
-    ``limit`` takes the first ones; ``launcher(argv, log_path) -> pid`` starts each run
+    ``limit`` takes the first ones; ``config`` is a daa.toml every run reads (the command
+    line checks its contents first: a bad one is one error, not a hundred failed runs);
+    ``launcher(argv, log_path) -> pid`` starts each run
     (default :func:`spawn`; a picklable function). Returns the results folder
     (:func:`report` has run)."""
     if radar_model not in TIMEOUT_PER_SIM_S:
@@ -278,6 +282,10 @@ def run_campaign(directory: str | Path, radar_model: str = "signal", *,
         raise ValueError(f"timeout must be positive, got {timeout_s}")
     if not memory_cap_mb > 0:
         raise ValueError(f"memory cap must be positive, got {memory_cap_mb}")
+    if config is not None:
+        if not Path(config).is_file():
+            raise ValueError(f"config file not found: {config}")
+        config = str(Path(config).resolve())
     entries = read_set(directory)
     if only:
         unknown = sorted(set(only) - {e["name"] for e in entries})
@@ -301,6 +309,7 @@ def run_campaign(directory: str | Path, radar_model: str = "signal", *,
         tasks.append({"name": e["name"], "file": e["file"], "geometry": e["geometry"],
                       "tags": e["tags"], "intruders": e["intruders"], "toml": text,
                       "radar_model": radar_model, "memory_cap_mb": memory_cap_mb,
+                      "config": config,
                       "launcher": launcher,
                       "timeout_s": timeout_s or max(MIN_TIMEOUT_S,
                                                     TIMEOUT_PER_SIM_S[radar_model] * duration)})

@@ -141,3 +141,21 @@ def test_calibration_tables_both_models(campaign, tmp_path):
     for p in sig.iterdir():
         p.unlink()
     sig.rmdir()
+
+
+def test_a_config_reaches_every_encounters_run(campaign, tmp_path, capsys):
+    """``--config`` is passed to each run's ``daa run`` (its arguments, and a run that
+    reads one finishes), and a bad one is one error before any run starts."""
+    d, _, _, _ = campaign
+    cfg = tmp_path / "daa.toml"
+    cfg.write_text("[tracker]\nfaint_initiation = true\n", encoding="utf-8")
+    argv = ec.app_argv(d / "enc-4-0000.toml", tmp_path / "r.jsonl", "measurement", str(cfg))
+    assert argv[-2:] == ["--config", str(cfg)]
+    assert "--config" not in ec.app_argv(d / "enc-4-0000.toml", tmp_path / "r.jsonl",
+                                         "measurement")
+    res = RUN_ENCOUNTER(_task(d) | {"config": str(cfg)})
+    assert res["status"] == "ok"
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[tracker]\nfaint_initiation = 3\n", encoding="utf-8")
+    assert main(["encounters", "run", str(d), "--config", str(bad)]) == 2
+    assert "faint_initiation" in capsys.readouterr().err
