@@ -183,10 +183,9 @@ class TrackerSettings:
     #: dt`` of the first: a small drone near the radar's range, detected in 16-36 % of
     #: frames, scores below ``init_score`` in every one of them (docs/encounters.md). Off by
     #: default: over the ground it starts a faint drone's track seconds before the drone's
-    #: own echo is found, and its early acquisition took a ground fix that passed the
-    #: radar's clutter check (ground-acceptance: the drone confirmed at 25.5 s, not 10-11,
-    #: 7 messages far from every intruder); on it ranges 95 of 97 required intruders of
-    #: the encounter set in time, off 84 (docs/encounters.md)
+    #: own echo can be found, and its early dwells delay the drone's confirmation past the
+    #: ground-acceptance demand (docs/fusion.md); on, it ranges 95 of 97 required intruders
+    #: of the encounter set in time, off 85 (docs/encounters.md)
     faint_initiation: bool = False
     faint_init_hits: int = 4
     faint_init_window_s: float = 2.0

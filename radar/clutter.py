@@ -60,8 +60,14 @@ at the ground's depression; it survives by the depression's difference from its 
 **Ridge.** The ground's Doppler spectrum at a range ends at the ridge ``|q| = 1``, where it
 piles up (the azimuth extent of a Doppler bin diverges there); its Doppler sidelobes reach
 cells just beyond it with the ridge's direction. A cell within ``ridge_tolerance_mps`` beyond
-the ridge is tested against the ridge's direction; the ridge's aliases in other folds, already
-weakened by their migration's mismatch, by half as much (each fold's band beyond the ridge is
+the ridge is tested against the ridge's direction, and a cell that near the ridge on either
+side also against the ground across the band inside it, ``RIDGE_BAND_STEPS`` mirror pairs out
+to the azimuth ``acos(1 - tol / (cos(psi) |v_h|))`` (16 deg at 25 m/s and 1 m/s): the
+refined rate of a ridge cell can sit a few hundredths of a m/s beyond the ridge while its
+ground lies a few degrees off it (ground-acceptance: a fix at 1131 m, 1 Doppler bin beyond
+the ridge, whose channel vector pointed 3.5 deg off it, passed the check and ranged a
+hovering drone's track there). The ridge's aliases in other folds, already weakened by
+their migration's mismatch, by half as much (each fold's band beyond the ridge is
 blind where the ridge lies in the beam: 1 m/s would blind 16 % of the rates there; without
 the aliases' band the ground's aliases were reported).
 
@@ -92,6 +98,9 @@ from radar.ground import down_in_radar, ground_directions, horizontal_basis
 from radar.profile import RadarProfile
 from radar.types import Calibration, ValidCue
 
+#: azimuth steps (each way) of the ground across the ridge band a cell near the ridge is
+#: tested against (module docstring, "Ridge")
+RIDGE_BAND_STEPS = 4
 #: cue-cone directions per axis of the target hypothesis' grid (a square grid cut to the
 #: disc; the cone is a fraction of a beamwidth, so the grid's straddle is negligible)
 _CONE_GRID = 7
@@ -198,11 +207,21 @@ class GroundCheck:
         else:
             phi_v = math.atan2(float(vh @ e2), float(vh @ e1))
             q = excess / (c * speed_h)
-            hit = np.abs(q) <= 1.0 + tol / (c * speed_h)
-            k, r, v, q = k[hit], r[hit], v[hit], q[hit]
+            band = tol / (c * speed_h)  # the ridge band's width in q
+            hit = np.abs(q) <= 1.0 + band
+            k, r, v, q, band = k[hit], r[hit], v[hit], q[hit], band[hit]
             d = np.arccos(np.clip(q, -1.0, 1.0))
+            # near the ridge, the ground of the whole band inside it too (module docstring)
+            near = np.abs(q) >= 1.0 - band
+            spread = np.arccos(np.clip(1.0 - band[near], -1.0, 1.0))
+            steps = np.arange(1, RIDGE_BAND_STEPS + 1) / RIDGE_BAND_STEPS
+            base = np.where(q[near] > 0, 0.0, math.pi)
+            extra = (base[:, None] + spread[:, None] * steps[None, :]).ravel()
+            rep = np.repeat(np.nonzero(near)[0], RIDGE_BAND_STEPS)
+            k, r, v = (np.concatenate([x, x[rep]]) for x in (k, r, v))
+            d = np.concatenate([d, extra])
             phi = phi_v + np.stack([d, -d], axis=1)
-            ok = np.stack([np.ones(d.size, bool), d > 1e-9], axis=1)
+            ok = np.stack([np.ones(d.size, bool), np.abs(np.sin(d)) > 1e-9], axis=1)
         u = ground_directions(r[:, None], self.height_m, phi, self.down)
         ok &= u[..., 0] > 0  # the ground in front (module docstring)
         keep = ok.any(axis=1)

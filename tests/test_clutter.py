@@ -9,7 +9,7 @@ import pytest
 from test_clutter_cases import COARSE, QUICK
 
 from frames import direction_from_az_el
-from radar import Cue, RangeSettings, estimate_range, estimate_ranges
+from radar import PROFILES, Cue, RangeSettings, estimate_range, estimate_ranges
 from radar.clutter import GroundCheck, span_residual, target_residual
 from radar.doa import steering
 from radar.ground import ground_directions, ground_rate
@@ -214,3 +214,36 @@ def test_issue_14_fast_target_demand_on_daa24():
     """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 4 of 6 (measured 4
     with the clutter-adaptive beam, 3 without it: radar.cued_beam)."""
     assert _daa24_found("fast_target") >= 4
+
+
+def test_ground_just_off_the_ridge_in_a_cell_beyond_it_is_ground(monkeypatch):
+    """A cell three Doppler bins beyond the ridge at 677 m (the ground 8.5 deg down there,
+    the cue's cone reaching 8 deg) whose channel vector comes from the ground 3.5 deg off
+    the ridge's azimuth: with the ridge band's hypotheses it is ground in every draw;
+    tested against the ridge's direction alone (its neighbouring bins are beyond the ridge
+    too: no mirror pair there) it passes as a target in most (the case a
+    ground-acceptance dwell reported)."""
+    p = PROFILES["daa24"]  # its Doppler bins (6 mm/s) are what make the band matter
+    r = H / math.sin(math.radians(8.5))
+    psi = math.asin(H / r)
+    ridge = -25.0 * math.cos(psi)
+    rate = ridge - 3 * p.doppler_bin  # beyond the ridge by more than the cell's bin
+    u = ground_directions(r, H, np.array([math.radians(3.5)]), DOWN)
+    a = steering(p, u)[0]
+
+    def kept(check) -> int:
+        rng = np.random.default_rng(7)
+        n = 0
+        for _ in range(100):
+            y = math.sqrt(10 ** 2.5 / p.n_rx) * np.exp(2j * np.pi * rng.random()) * a
+            y = y + _noise(rng, p.n_rx)
+            n += not check._is_ground(y, r, rate, check.margin)
+        return n
+
+    # the check's geometry only: no cube is read (its noise is set to the draws' unit)
+    check = GroundCheck.of(np.zeros((p.n_rx, 1, 1), np.complex64), p,
+                           cc.clutter_cue().validated(p), None)
+    check.__dict__["noise"] = 1.0
+    assert kept(check) == 0
+    monkeypatch.setattr("radar.clutter.RIDGE_BAND_STEPS", 0)
+    assert kept(check) > 50
