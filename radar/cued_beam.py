@@ -44,13 +44,13 @@ def _finite(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def prepared_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
-                  workers: int | None, t_ref: float,
-                  clutter: tuple[np.ndarray, float] | None = None) -> tuple[np.ndarray, float]:
-    """``(beam, per-sample noise power)``: the cued beam with the cue's known acceleration
-    removed (the noise floor is measured before, on the beam as received). With ``clutter``,
-    ``(the cube's range spectra, per-bin channel noise)``, the beam adapts range bin by range
-    bin to the clutter around it (:func:`clutter_adaptive_beam`)."""
+def dwell_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
+               workers: int | None,
+               clutter: tuple[np.ndarray, float] | None = None) -> tuple[np.ndarray, float]:
+    """``(beam, per-sample noise power)``: the cued beam as received and its noise floor, the
+    same for every search of the dwell. With ``clutter``, ``(the cube's range spectra,
+    per-bin channel noise)``, the beam adapts range bin by range bin to the clutter around it
+    (:func:`clutter_adaptive_beam`)."""
     if clutter is None:
         x = cued_beam(cube, profile, vc, calibration, workers)
     else:
@@ -58,11 +58,20 @@ def prepared_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibr
         _finite(spectra)
         x = clutter_adaptive_beam(spectra, np.conj(beam_weights(
             profile, vc.u, calibration, vc.nulls)), noise_bin, workers)
-    noise = beam_noise_floor(x)
+    return x, beam_noise_floor(x)
+
+
+def prepared_beam(beam: tuple[np.ndarray, float], profile: RadarProfile, vc: ValidCue,
+                  t_ref: float) -> tuple[np.ndarray, float]:
+    """``(beam, noise)`` of :func:`dwell_beam` with the cue's known acceleration removed,
+    a new array either way (a search subtracts its detections from it)."""
+    x, noise = beam
     if vc.accel_centre:
         x = remove_acceleration(x, profile, vc.accel_centre, t_ref)
     elif vc.los_rate > 0:
         x = remove_los_acceleration(x, profile, vc.los_rate)
+    else:
+        x = x.copy()
     return x, noise
 
 

@@ -53,6 +53,7 @@ estimators: :mod:`radar.dwell`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -61,7 +62,7 @@ import numpy as np
 from radar import detectors
 from radar.candidates import group_candidates, keystone_candidates
 from radar.clutter import GroundCheck
-from radar.cued_beam import cued_beam, prepared_beam
+from radar.cued_beam import cued_beam, dwell_beam, prepared_beam
 from radar.dwell import Geometry, check_cube, tone_crlb
 from radar.parallel import blas_single_threaded
 from radar.plan import plan_dwell, searches
@@ -92,7 +93,8 @@ def estimate_range(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
     settings, vc = _checked(cube, profile, cue, method, settings)
     with blas_single_threaded():
         check = _ground_check(cube, profile, vc, calibration, settings)
-        fixes = [_estimate(cube, profile, v, calibration, method, s, 1, check)[0]
+        beam = _dwell_beam(cube, profile, vc, calibration, settings, check)
+        fixes = [_estimate(cube, profile, v, calibration, method, s, 1, check, beam)[0]
                  for v, s in searches(profile, vc, method, settings)]
     if len(fixes) == 1:
         return fixes[0]
@@ -117,8 +119,9 @@ def estimate_ranges(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
     settings, vc = _checked(cube, profile, cue, method, settings)
     with blas_single_threaded():
         check = _ground_check(cube, profile, vc, calibration, settings)
+        beam = _dwell_beam(cube, profile, vc, calibration, settings, check)
         lists = [[f for f in _estimate(cube, profile, v, calibration, method, s,
-                                       settings.max_targets, check) if f.detected]
+                                       settings.max_targets, check, beam) if f.detected]
                  for v, s in searches(profile, vc, method, settings)]
     if len(lists) == 1:
         return _without_fold_residues(lists[0], profile)
@@ -211,15 +214,25 @@ def _ground_check(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibr
                           screen_margin=settings.ground_screen_margin)
 
 
+def _dwell_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
+                settings: RangeSettings, check: GroundCheck | None):
+    """The dwell's beam and noise floor (:func:`radar.cued_beam.dwell_beam`, clutter-adaptive
+    with a ground check), formed when a search first asks and shared by the rest: the
+    searches differ in the acceleration only."""
+    clutter = None if check is None else (check.spectra, check.noise / profile.chirps_per_dwell)
+    return functools.cache(lambda: dwell_beam(cube, profile, vc, calibration, settings.workers,
+                                              clutter))
+
+
 def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
               method: str, settings: RangeSettings, max_targets: int,
-              check: GroundCheck | None) -> list[RangeFix]:
+              check: GroundCheck | None, beam) -> list[RangeFix]:
     """One search's fixes, target after target (:class:`radar.screen.TargetSearch`): every
     detection and then the first miss, or the one miss (a refused, empty or target-free
     search). With the dwell's ground ``check`` (the platform's motion in the cue), a
     detection the ground explains (:class:`radar.clutter.GroundCheck`) is subtracted and
     the search goes on, up to ``settings.max_ground_cells`` of them; ``method`` then says
-    how many were rejected."""
+    how many were rejected. ``beam()`` gives the dwell's beam (:func:`_dwell_beam`)."""
     g = Geometry.of(profile)
 
     def miss(label: str) -> list[RangeFix]:
@@ -231,8 +244,7 @@ def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
         # the cube is still checked: a malformed one is an error, not a refusal
         cued_beam(cube, profile, vc, calibration, settings.workers)
         return miss(f"refused: {plan.refused}")
-    clutter = None if check is None else (check.spectra, check.noise / profile.chirps_per_dwell)
-    x, noise = prepared_beam(cube, profile, vc, calibration, settings.workers, g.t_ref, clutter)
+    x, noise = prepared_beam(beam(), profile, vc, g.t_ref)
     if not noise > 0:
         # no noise floor: an empty beam (an all-zero cube) holds no target; a noiseless one
         # is referred to a floor 120 dB below its mean power
