@@ -63,15 +63,15 @@ def dwell_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibrati
 
 def prepared_beam(beam: tuple[np.ndarray, float], profile: RadarProfile, vc: ValidCue,
                   t_ref: float) -> tuple[np.ndarray, float]:
-    """``(beam, noise)`` of :func:`dwell_beam` with the cue's known acceleration removed,
-    a new array either way (a search subtracts its detections from it)."""
+    """``(beam, noise)`` of :func:`dwell_beam` with the cue's known acceleration removed (a
+    new array), or the dwell's beam itself when there is none: no search writes into its
+    beam (a detection's echo is subtracted into a new one, :meth:`radar.screen.TargetSearch
+    .remove`), so its searches share it."""
     x, noise = beam
     if vc.accel_centre:
         x = remove_acceleration(x, profile, vc.accel_centre, t_ref)
     elif vc.los_rate > 0:
         x = remove_los_acceleration(x, profile, vc.los_rate)
-    else:
-        x = x.copy()
     return x, noise
 
 

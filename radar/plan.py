@@ -216,9 +216,12 @@ def _build(profile: RadarProfile, vc: ValidCue, settings: RangeSettings, method:
                            f_design, profile.sample_rate / (_OVERSAMPLE * n_s))
     fan_block = knobs.get("fan_block")
     screen_bytes = sizes.bytes(k, fan_block or k_fan, workers, n_s)
-    # the beam lives throughout; removing a known acceleration takes a few beams at once
-    base = 8.0 * n_c * n_s
-    prepare = (48.0 if vc.accel_centre or vc.los_rate > 0 else 0.0) * n_c * n_s
+    # the dwell's beam lives throughout (its searches share it, radar.cued_beam.dwell_beam);
+    # a search that removes a known acceleration keeps its own beam beside it, and the
+    # removal takes a few beams at once
+    removes = bool(vc.accel_centre or vc.los_rate > 0)
+    base = (16.0 if removes else 8.0) * n_c * n_s
+    prepare = (48.0 if removes else 0.0) * n_c * n_s
     memory = base + max(prepare, stage_bytes, screen_bytes)
     return DwellPlan(search, label, stage1, basis, cell, n_accel, k, fan_block,
                      stage_cells + sizes.cells(k, k_fan), memory, (), None, sizes,
