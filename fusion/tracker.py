@@ -34,8 +34,9 @@ out of the windows): it becomes a bank along its bearing again, keeps its id, an
 scheduler acquires it afresh. How many empty dwells that takes depends on how surely each
 should have seen it: each miss adds ``-ln(1 - P_d)`` to the track's evidence that its range
 is wrong (the log-likelihood ratio of a miss: certain if the range is wrong, ``1 - P_d`` if
-right), ``P_d`` from its last fix's SNR carried to the predicted range by the radar
-equation (``detection_probability``), and the range goes after at least
+right), ``P_d`` that of a Swerling 1 target at the mean SNR of its fixes carried to the
+predicted range by the radar equation (``detection_probability``, :func:`fluctuating_pd`),
+and the range goes after at least
 ``range_lost_misses`` misses once the evidence reaches that of as many at ``CONFIDENT_PD``
 (three at 0.9 or more), or after ``range_lost_max_misses``: a 2 km aircraft at the edge of
 the radar's reach (P_d near 0.5) lost its range to three unlucky misses and its velocity
@@ -214,6 +215,9 @@ class TrackerSettings:
         if not (math.isfinite(self.boresight_prior_sigma_rad)
                 and self.boresight_prior_sigma_rad > 0):
             raise ValueError("TrackerSettings.boresight_prior_sigma_rad must be positive")
+        if self.range_lost_max_misses < self.range_lost_misses:
+            raise ValueError("TrackerSettings needs range_lost_max_misses >= "
+                             "range_lost_misses")
         if not 2 <= self.faint_init_hits <= self.confirm_n:
             raise ValueError("TrackerSettings needs 2 <= faint_init_hits <= confirm_n")
         if not (self.faint_init_window_s > 0 and self.faint_init_bearing_rate_rps >= 0):

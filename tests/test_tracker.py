@@ -149,6 +149,8 @@ def test_settings_are_validated():
         TrackerSettings(confirm_m=11, confirm_n=10)
     with pytest.raises(ValueError, match="init_ranges_m"):
         TrackerSettings(init_ranges_m=())
+    with pytest.raises(ValueError, match="range_lost_max_misses"):
+        TrackerSettings(range_lost_misses=4, range_lost_max_misses=3)
     assert math.isfinite(TrackerSettings().gate_chi2)
 
 
