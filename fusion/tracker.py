@@ -182,12 +182,10 @@ class TrackerSettings:
     #: track starts from ``faint_init_hits`` of them in distinct frames within
     #: ``faint_init_window_s``, each within ``pair_gate_rad + faint_init_bearing_rate_rps *
     #: dt`` of the first: a small drone near the radar's range, detected in 16-36 % of
-    #: frames, scores below ``init_score`` in every one of them (docs/encounters.md). Off by
-    #: default: over the ground it starts a faint drone's track seconds before the drone's
-    #: own echo can be found, and its early dwells delay the drone's confirmation past the
-    #: ground-acceptance demand (docs/fusion.md); on, it ranges 95 of 97 required intruders
-    #: of the encounter set in time, off 85 (docs/encounters.md)
-    faint_initiation: bool = False
+    #: frames, scores below ``init_score`` in every one of them (docs/encounters.md). On, it
+    #: ranges 95 of 97 required intruders of the encounter set in time, off 85
+    #: (docs/encounters.md); off, a small drone seen that faintly is never tracked
+    faint_initiation: bool = True
     faint_init_hits: int = 4
     faint_init_window_s: float = 2.0
     faint_init_bearing_rate_rps: float = 0.05

@@ -26,7 +26,7 @@ from radar.dwell import Geometry
 from radar.motion import MotionBasis, polynomial_order
 from radar.parallel import parallel_map
 from radar.profile import RadarProfile
-from radar.selection import spread_top
+from radar.selection import FOLD_BANDS, range_contrast, spread_top
 from radar.settings import CANDIDATE_CELLS, RangeSettings
 from radar.types import ValidCue
 
@@ -148,13 +148,25 @@ class KeystoneSizes:
         every fold's best cells."""
         return keystone.plan_bytes(self.profile, self.folds, self.n_cols, self.oversample,
                                    workers) + len(self.folds) * (
-            self.n_keep * 32.0 + self.n_cols * 56.0)
+            self.n_keep * 32.0 + FOLD_BANDS * self.n_cols * 56.0)
 
 
 def keystone_candidates(x, sizes: KeystoneSizes, vc: ValidCue, g: Geometry,
-                        settings: RangeSettings) -> Candidates:
+                        settings: RangeSettings, contrast: bool = False) -> Candidates:
     """The keystone search's best cells (:mod:`radar.keystone`) on ``sizes``, shared among
-    the range blocks of the cue's window (:func:`spread_top`)."""
+    the range blocks of the cue's window (:func:`spread_top`): each fold's best rate per
+    range bin, ranked by value.
+
+    With ``contrast`` (a dwell with the ground's locus, :mod:`radar.clutter`) each of the
+    fold's ``FOLD_BANDS`` bands of rate has its own best rate per range bin, ranked by its
+    value over the band's surroundings in range (:func:`range_contrast`; ``value`` is then
+    that ratio): the ground's ridge and its aliases are strong along every range bin near
+    the radar and took, by value, every cell of a target nearer than the ground, in its own
+    fold (one rate per bin) and in its range block's share (1006 ground cells above a 16 dB
+    target in one block). Without the ground's locus both stay off: on discrete stationary
+    clutter (tests/test_ranges.py) bands and contrast each lost targets that value alone
+    kept (a clutter point's aliases fill the bands' lists and raise a near target's
+    reference mean)."""
     profile = sizes.profile
     n_c, n_s = x.shape
     lo, hi, folds, n_cols, n_keep = sizes.lo, sizes.hi, sizes.folds, sizes.n_cols, sizes.n_keep
@@ -163,24 +175,39 @@ def keystone_candidates(x, sizes: KeystoneSizes, vc: ValidCue, g: Geometry,
     beat_range = keystone.beat_bin_range(np.arange(n_cols), n_cols, profile)
     t_key = n_c // 2 * profile.chirp_interval  # the keystone's slow-time origin (tau = 0)
     rows = np.arange(n_c)
+    n_bands = FOLD_BANDS if contrast else 1
 
     def one_fold(fold: int):
         rate = keystone.rate_of_row(fold, rows, profile, n_c)
         ok = np.nonzero((rate >= lo) & (rate <= hi))[0]
         if ok.size == 0:
             return np.empty(0), np.empty(0), np.empty(0)
-        fm = plan.fold_map(fold, int(ok[0]), int(ok[-1]) + 1, n_cols)
-        v = keystone.rate_of_row(fold, fm.row, profile, n_c)
-        rho_ref = beat_range - keystone.doppler_range_shift(v, profile) + v * (g.t_ref - t_key)
-        inside = (rho_ref >= vc.range_window[0] - profile.range_bin) & (
-            rho_ref <= vc.range_window[1] + profile.range_bin)
-        val = fm.value
-        peak = np.ones(n_cols, bool)
-        peak[1:] &= val[1:] >= val[:-1]
-        peak[:-1] &= val[:-1] >= val[1:]
-        keep = np.nonzero(inside & peak)[0]
-        best = keep[spread_top(rho_ref[keep], val[keep], n_keep, vc.range_window)]
-        return rho_ref[best], v[best], val[best] / (n_c * n_cols)
+        edges = np.clip(np.linspace(0, n_c, n_bands + 1).astype(int), ok[0], ok[-1] + 1)
+        bands = [(b0, b1) for b0, b1 in zip(edges[:-1], edges[1:], strict=True) if b1 > b0]
+        maps = [plan.fold_map(fold, b0, b1, n_cols) for b0, b1 in bands]
+        out = []
+        for i, ((b0, b1), fm) in enumerate(zip(bands, maps, strict=True)):
+            v = keystone.rate_of_row(fold, fm.row, profile, n_c)
+            rho_ref = (beat_range - keystone.doppler_range_shift(v, profile)
+                       + v * (g.t_ref - t_key))
+            inside = (rho_ref >= vc.range_window[0] - profile.range_bin) & (
+                rho_ref <= vc.range_window[1] + profile.range_bin)
+            val = fm.value
+            peak = np.ones(n_cols, bool)
+            peak[1:] &= val[1:] >= val[:-1]
+            peak[:-1] &= val[:-1] >= val[1:]
+            # a band's edge row whose neighbour band holds more at that range is the
+            # neighbour's peak seen across the edge
+            if i > 0:
+                peak &= ~((fm.row == b0) & (maps[i - 1].value >= val))
+            if i + 1 < len(maps):
+                peak &= ~((fm.row == b1 - 1) & (maps[i + 1].value >= val))
+            keep = np.nonzero(inside & peak)[0]
+            score = range_contrast(val) if contrast else val / (n_c * n_cols)
+            out.append((rho_ref[keep], v[keep], score[keep]))
+        rho_ref, v, score = (np.concatenate(a) for a in zip(*out, strict=True))
+        best = spread_top(rho_ref, score, n_keep, vc.range_window)
+        return rho_ref[best], v[best], score[best]
 
     ranges, rates, values = zip(*parallel_map(one_fold, folds, settings.workers), strict=True)
     cand = Candidates(np.concatenate(ranges), np.concatenate(rates),
@@ -228,8 +255,8 @@ def group_cell(grid: groups.AccelGrid) -> Cell:
 
 
 def group_candidates(x, grid: groups.AccelGrid, g: Geometry, settings: RangeSettings,
-                     range_window: tuple[float, float]) -> Candidates:
+                     range_window: tuple[float, float], contrast: bool = False) -> Candidates:
     """The grouped search's best cells (:func:`radar.groups.accel_search`) on ``grid``,
     shared among the range blocks of ``range_window`` (:func:`spread_top`)."""
-    (rr, vv, aa, val), _, _ = groups.accel_search(x, grid, g.t_ref, settings.workers)
+    (rr, vv, aa, val), _, _ = groups.accel_search(x, grid, g.t_ref, settings.workers, contrast)
     return Candidates(rr, vv, aa, val).top(settings.candidates, range_window)

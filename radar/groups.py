@@ -30,7 +30,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from radar.parallel import blocks, n_workers, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
-from radar.selection import spread_cells, spread_top
+from radar.selection import FOLD_BANDS, banded_cells, spread_cells, spread_top
 
 #: coarse cells per task of the fine-level re-scoring
 _RESCORE_BLOCK = 64
@@ -170,7 +170,8 @@ class AccelGrid:
         return spectra + power + n_workers(workers) * per_accel + kept
 
 
-def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | None = None):
+def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | None = None,
+                 contrast: bool = False):
     """Best (range, rate, acceleration) cells of the grouped noncoherent search on ``grid``.
 
     Two levels: every (rate, acceleration) hypothesis on the coarse grid of the plain
@@ -181,7 +182,12 @@ def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | No
     value), N, groups)`` with ``value`` normalised by the noise so that it averages
     ``groups`` on noise. The cells kept per acceleration and returned are shared among
     range blocks (:mod:`radar.selection`: the ground's near ranges would take
-    them all).
+    them all). With ``contrast`` (a dwell with the ground's locus) the coarse level keeps
+    each band of ``n / FOLD_BANDS`` rates' best rate per range bin, ranked by its contrast in
+    range (:func:`radar.selection.banded_cells`), and ``value`` is the fine score over that
+    coarse reference level: the coarse Doppler cells of a group gather eight times the
+    ground of daa24's full dwell, and by value the ground took every cell of a 29 dB
+    hovering drone 1 m/s beside its ridge (ground-acceptance).
     """
     profile, rate_window, accel_max = grid.profile, grid.rate_window, grid.accel_max
     n_best = grid.n_best
@@ -242,11 +248,14 @@ def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | No
         acc = np.zeros((rates.size, cols), np.float32)
         for gi in range(g):
             acc += rows[start[:, gi]]
-        vi, ri = spread_cells(acc, keep)
-        return rates[vi], np.full(vi.size, a), ri + c0
+        if contrast:
+            vi, ri, level = banded_cells(acc, max(1, n // FOLD_BANDS), keep)
+        else:
+            (vi, ri), level = spread_cells(acc, keep), np.ones(keep)
+        return rates[vi], np.full(vi.size, a), ri + c0, level[:vi.size]
 
-    v1, a1, r1 = (np.concatenate(c) for c in zip(*parallel_map(one_accel, accels, workers),
-                                                 strict=True))
+    v1, a1, r1, lv = (np.concatenate(c) for c in zip(*parallel_map(one_accel, accels, workers),
+                                                     strict=True))
     # fine level: half steps in rate and acceleration and a bin either side in range (a
     # coarse cell can straddle), on the eq. 8 spectra, padded in range like the coarse ones
     # (a track off the spectrum reads zeros); the track is the same for the range offsets
@@ -274,6 +283,6 @@ def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | No
     k = np.arange(v2.shape[0])
     bv, br = np.divmod(best, off_r.size)
     out = (np.clip(r1 + off_r[br], 0, n_s - 1) * dr, v2[k, bv], a2[k, bv],
-           vals[k, best].astype(float))
+           vals[k, best].astype(float) / np.where(lv > 0, lv, np.inf))
     top = spread_top(out[0], out[3], n_best * accels.size, (c0 * dr, (c0 + cols) * dr))
     return tuple(c[top] for c in out), n, g

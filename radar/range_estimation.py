@@ -261,13 +261,13 @@ def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
         cand = plan.stage1[0]
     elif plan.search == "keystone":
         cand = keystone_candidates(x, replace(plan.stage1, n_keep=plan.stage1.n_keep * reserve),
-                                   vc, g, settings)
+                                   vc, g, settings, contrast=check is not None)
     else:
         grid = replace(plan.stage1, keep=plan.stage1.keep * reserve,
                        n_best=plan.stage1.n_best * reserve)
         cand = group_candidates(x, grid, g, replace(settings,
                                                     candidates=settings.candidates * reserve),
-                                vc.range_window)
+                                vc.range_window, contrast=check is not None)
     label = plan.label + "".join(f" ({note})" for note in plan.coarsened)
     if vc.los_rate > 0 and not vc.accel_centre:
         label += "+los"

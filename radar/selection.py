@@ -1,4 +1,5 @@
-"""Which cells a stage-1 search keeps: the best, shared among range blocks (used by the
+"""Which cells a stage-1 search keeps: the best, shared among range blocks, and with the
+ground's locus known the best by contrast in range within bands of rate (used by the
 keystone and grouped searches, :mod:`radar.candidates` and :mod:`radar.groups`). Axis
 order: lists ``(n,)``; planes ``(n_rates, n_columns)`` with columns in range order."""
 
@@ -8,6 +9,14 @@ import numpy as np
 
 #: range blocks a candidate list is shared among (:func:`spread_top`)
 RANGE_BLOCKS = 16
+#: bands of rate per Doppler fold (``rate_span / FOLD_BANDS`` wide) that each keep their own
+#: best rate per range bin when the ground's locus is known: with one per fold, the alias of
+#: the ground's ridge (27 dB over the noise on daa24, two folds away) took every range bin
+#: of a 22 dB target nearer than the ground, 1.7-2.9 m/s from it in the same fold (issue 14;
+#: a band is 0.8 m/s there)
+FOLD_BANDS = 8
+#: guard and reference cells each side of :func:`range_contrast`
+CONTRAST_GUARD, CONTRAST_REF = 3, 16
 
 
 def spread_top(range_m: np.ndarray, value: np.ndarray, k: int,
@@ -62,3 +71,51 @@ def spread_cells(acc: np.ndarray, keep: int) -> tuple[np.ndarray, np.ndarray]:
         best = best[np.argsort(acc.ravel()[best])[::-1]]
         chosen = np.concatenate([chosen, best[~np.isin(best, chosen)][:rest]])
     return np.unravel_index(chosen, (n_v, cols))
+
+
+def range_level(value: np.ndarray, guard: int = CONTRAST_GUARD,
+                ref: int = CONTRAST_REF) -> np.ndarray:
+    """The mean of each cell's reference cells along the last axis of ``value``
+    (..., n_range): ``ref`` each side beyond ``guard`` (fewer at the ends; 1 where there are
+    none)."""
+    n = value.shape[-1]
+    c = np.concatenate([np.zeros(value.shape[:-1] + (1,)),
+                        np.cumsum(value, axis=-1, dtype=np.float64)], axis=-1)
+    i = np.arange(n)
+
+    def window(a, b):
+        a, b = np.clip(a, 0, n), np.clip(b, 0, n)
+        return c[..., b] - c[..., a], b - a
+
+    s1, n1 = window(i - guard - ref, i - guard)
+    s2, n2 = window(i + guard + 1, i + guard + 1 + ref)
+    count = n1 + n2
+    return np.where(count > 0, (s1 + s2) / np.maximum(count, 1), 1.0)
+
+
+def range_contrast(value: np.ndarray) -> np.ndarray:
+    """``value`` (..., n_range) over its reference cells' mean in range (:func:`range_level`;
+    0 where that is 0): a cell of a stretch of range that is everywhere strong (the ground's
+    ridge and its aliases in a fold's band) stands at about 1, a point echo at its SNR over
+    its surroundings."""
+    level = range_level(value)
+    return np.where(level > 0, value / np.where(level > 0, level, 1.0), 0.0)
+
+
+def banded_cells(acc: np.ndarray, rows_per_band: int,
+                 keep: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(rate index, column, level)`` of ``keep`` cells of ``acc`` (n_rates, n_columns),
+    ``acc >= 0``: each band of ``rows_per_band`` rates its best rate per column, ranked by
+    :func:`range_contrast` along the band and shared among range blocks
+    (:func:`spread_cells`); ``level`` is each cell's reference mean (:func:`range_level`)."""
+    n_v, cols = acc.shape
+    nb = -(-n_v // rows_per_band)
+    padded = np.zeros((nb * rows_per_band, cols), acc.dtype)
+    padded[:n_v] = acc
+    a3 = padded.reshape(nb, rows_per_band, cols)
+    arg = a3.argmax(axis=1)
+    best = np.take_along_axis(a3, arg[:, None, :], axis=1)[:, 0]
+    level = range_level(best)
+    score = np.where(level > 0, best / np.where(level > 0, level, 1.0), 0.0)
+    bi, ci = spread_cells(score, keep)
+    return bi * rows_per_band + arg[bi, ci], ci, level[bi, ci]

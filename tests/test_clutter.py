@@ -189,9 +189,9 @@ def test_a_pair_whose_first_vector_is_behind_the_radar_keeps_its_second():
     assert got == pytest.approx(want, rel=1e-9)
 
 
-def _daa24_found(kind: str) -> int:
+def _daa24_found(kind: str, seeds=range(12)) -> int:
     hits = 0
-    for seed in range(6):
+    for seed in seeds:
         case = getattr(cc, kind)(seed)
         fixes = estimate_ranges(case.cube, case.profile, case.cue)
         hits += bool(fixes) if case.range_m is None else any(
@@ -202,18 +202,20 @@ def _daa24_found(kind: str) -> int:
 
 @pytest.mark.slow
 def test_issue_14_clutter_demands_on_daa24():
-    """Issue 14's clutter demands, daa24, seeds 0-5 (docs/range_estimation.md): clutter-only
-    dwells report a target in at most 1 of 6 (measured 0); a 22 dB target nearer than the
-    ground, inside its Doppler, found within 1 m in >= 5 of 6 (measured 5)."""
-    assert _daa24_found("clutter_only") <= 1
-    assert _daa24_found("near_target") >= 5
+    """Issue 14's clutter demands, daa24, on seeds 0-5 (where the check was developed) and
+    6-11 (fresh when stage 1 was last changed) together (docs/range_estimation.md):
+    clutter-only dwells report a target in at most 2 of 12 (measured 0); a 22 dB target
+    nearer than the ground, inside its Doppler, found within 1 m in >= 10 of 12 (measured
+    11; 7 before the bands and contrast of radar.selection)."""
+    assert _daa24_found("clutter_only") <= 2
+    assert _daa24_found("near_target") >= 10
 
 
 @pytest.mark.slow
 def test_issue_14_fast_target_demand_on_daa24():
-    """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 4 of 6 (measured 4
-    with the clutter-adaptive beam, 3 without it: radar.cued_beam)."""
-    assert _daa24_found("fast_target") >= 4
+    """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 8 of 12 (seeds
+    0-11, measured 10; 9 before the bands and contrast of radar.selection)."""
+    assert _daa24_found("fast_target") >= 8
 
 
 def test_ground_just_off_the_ridge_in_a_cell_beyond_it_is_ground(monkeypatch):

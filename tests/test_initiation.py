@@ -167,12 +167,12 @@ def test_a_faint_drone_is_ranged_and_confirmed_by_its_deadline():
     """Every detection of the drone scores below ``init_score``, so the two-point rule
     alone never starts its track (the tracker before the M-of-N path); it holds 4 hits in
     10 frames too rarely to confirm on the camera's hits. Now it is acquired and the radar
-    bears it out within seconds, and no clutter track is ever confirmed. Without it (the
-    default, ``faint_initiation`` False: TrackerSettings) the drone is never confirmed."""
+    bears it out within seconds, and no clutter track is ever confirmed. Without it
+    (``faint_initiation`` False) the drone is never confirmed."""
     for seed in range(3):
         tr, truth, first = _drone_run(seed, FAINT)
         assert first is not None and first < 5.0, (seed, first)
-        assert _drone_run(seed, TrackerSettings())[2] is None
+        assert _drone_run(seed, TrackerSettings(faint_initiation=False))[2] is None
         confirmed = [t for t in tr.live() if t.status in ("confirmed", "coasting")]
         assert confirmed and all(np.linalg.norm(t.filter.x[:3] - truth(12.0)[:3]) < 50.0
                                  for t in confirmed)
