@@ -20,7 +20,9 @@ The pipeline for one dwell, every stage on the raw cube:
      (:mod:`radar.groups`).
 
    Each keeps its best cells shared among range blocks (:mod:`radar.selection`), so that
-   the ground's strong short ranges do not take the whole list.
+   the ground's strong short ranges do not take the whole list; with the ground's locus
+   known, ranked by their contrast in range within bands of rate, where the ground's
+   ridge and its aliases, strong all along range, stand at about 1.
 4. **Ground clutter** (a cue with ``platform_velocity`` and ``height_agl_m``): the search
    keeps ``GROUND_RESERVE`` times more cells, and every one whose channel vector the
    ground's steering span at that cell explains (:class:`radar.clutter.GroundCheck`) leaves
