@@ -11,8 +11,7 @@ from radar import Cue, RangeSettings, groups
 from radar.beamform import beam_weights, beamform
 from radar.candidates import KeystoneSizes, group_candidates, keystone_candidates
 from radar.dwell import Geometry
-from radar.selection import (CONTRAST_GUARD, CONTRAST_REF, banded_cells, range_contrast,
-                             range_level)
+from radar.selection import CONTRAST_GUARD, CONTRAST_REF, banded_cells, range_contrast, range_level
 from sim.cube import CubeSynthesizer, Target
 
 
