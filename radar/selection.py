@@ -98,7 +98,11 @@ def range_contrast(value: np.ndarray) -> np.ndarray:
     0 where that is 0): a cell of a stretch of range that is everywhere strong (the ground's
     ridge and its aliases in a fold's band) stands at about 1, a point echo at its SNR over
     its surroundings."""
-    level = range_level(value)
+    return _over(value, range_level(value))
+
+
+def _over(value: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """``value / level``, 0 where ``level`` is 0."""
     return np.where(level > 0, value / np.where(level > 0, level, 1.0), 0.0)
 
 
@@ -116,6 +120,5 @@ def banded_cells(acc: np.ndarray, rows_per_band: int,
     arg = a3.argmax(axis=1)
     best = np.take_along_axis(a3, arg[:, None, :], axis=1)[:, 0]
     level = range_level(best)
-    score = np.where(level > 0, best / np.where(level > 0, level, 1.0), 0.0)
-    bi, ci = spread_cells(score, keep)
+    bi, ci = spread_cells(_over(best, level), keep)
     return bi * rows_per_band + arg[bi, ci], ci, level[bi, ci]
