@@ -251,8 +251,9 @@ def accel_search(x: np.ndarray, grid: AccelGrid, t_ref: float, workers: int | No
         if contrast:
             vi, ri, level = banded_cells(acc, max(1, n // FOLD_BANDS), keep)
         else:
-            (vi, ri), level = spread_cells(acc, keep), np.ones(keep)
-        return rates[vi], np.full(vi.size, a), ri + c0, level[:vi.size]
+            vi, ri = spread_cells(acc, keep)
+            level = np.ones(vi.size)
+        return rates[vi], np.full(vi.size, a), ri + c0, level
 
     v1, a1, r1, lv = (np.concatenate(c) for c in zip(*parallel_map(one_accel, accels, workers),
                                                      strict=True))
