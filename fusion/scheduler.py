@@ -116,6 +116,13 @@ class SchedulerSettings:
     shared_beam_rad: float = 0.2
     exclusion_m: float = 25.0
     max_nulls: int = 3
+    #: the fastest intruder an acquisition dwell looks for (m/s): its rate window is the
+    #: range rates such an intruder can have on the cued line of sight from the moving
+    #: ownship, ``-u . v_own +- intruder_speed_max_mps`` (the encounter kinds fly up to
+    #: 65 m/s, plus 10 for their speed changes: sim.encounters.KINDS). The profile's
+    #: symmetric +-80 m/s missed a light aircraft closing at 84 m/s on a 43 m/s ownship
+    #: until 494 m (enc-1-0035, issue 15)
+    intruder_speed_max_mps: float = 75.0
 
     def __post_init__(self) -> None:
         if not 0 < self.acquisition_share < 1:
@@ -129,7 +136,7 @@ class SchedulerSettings:
         if not 0 < self.revisit_min_s <= self.revisit_max_s:
             raise ValueError("SchedulerSettings needs 0 < revisit_min_s <= revisit_max_s")
         for key in ("sigma_k", "max_accel_halfwidth_mps2", "max_rate_halfwidth_mps",
-                    "max_geometric_accel_mps2", "sigma_ref_m"):
+                    "max_geometric_accel_mps2", "sigma_ref_m", "intruder_speed_max_mps"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"SchedulerSettings.{key} must be positive")
 
@@ -331,7 +338,12 @@ class RadarScheduler:
             rel = x[POS] - own.position_ned_m
             vrel = x[VEL] - own.velocity_ned_mps
             omega = float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, 1e-6))
-            return Cue(az, el, accel_max=0.0, los_rate=omega)  # odd tries: no acceleration search
+            # a stationary object's range rate on this line of sight, +- the fastest intruder
+            still = -float(rel @ own.velocity_ned_mps) / max(float(np.linalg.norm(rel)), 1e-6)
+            v_max = st.intruder_speed_max_mps
+            # odd tries: no acceleration search
+            return Cue(az, el, rate_window=(still - v_max, still + v_max), accel_max=0.0,
+                       los_rate=omega)
         sig = ut.sigma_points(x, repair(cov))
         kin = np.array([range_kinematics(s, own) for s in sig])
         wm, wc, _ = ut.weights(len(x))

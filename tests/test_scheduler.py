@@ -218,3 +218,21 @@ def test_a_close_pass_cue_returns_the_right_range_or_nothing(accel):
         assert abs(fix.range - r) < 1.0
         assert abs(fix.range_rate - rate) < 0.1 + 2 * jerk * (2 * fix.t_ref) ** 2 / 40
     assert fix.detected or accel > 15.0
+
+
+def test_an_acquisition_searches_the_rates_an_intruder_can_have_from_the_moving_ownship():
+    """The acquisition cue's rate window is a stationary object's range rate on its line of
+    sight, ``-u . v_own``, +- ``intruder_speed_max_mps``: a 43 m/s ownship meeting a 75 m/s
+    aircraft head-on sees it close at 118 m/s, outside the profile's symmetric +-80."""
+    st = SchedulerSettings()
+    x = _state(2000, 30.0, -2.0)
+    tracker, (track,) = _tracker([x])
+    assert not track.filter.has_range
+    own = OwnshipState(0.0, np.zeros(3), np.array([43.0, 0.0, 0.0]), np.eye(3))
+    cue = RadarScheduler(PROFILE, st).cue_for(track, 1.0, own)
+    u = x[:3] / np.linalg.norm(x[:3])
+    still = -43.0 * u[0]  # the ownship flies north; u's north part
+    lo, hi = cue.rate_window
+    assert 0.5 * (lo + hi) == pytest.approx(still, abs=0.5)
+    assert 0.5 * (hi - lo) == pytest.approx(st.intruder_speed_max_mps)
+    assert lo < -(43.0 + 75.0) * u[0] < hi and lo < -PROFILE.max_rate_mps
