@@ -157,13 +157,18 @@ def keystone_candidates(x, sizes: KeystoneSizes, vc: ValidCue, g: Geometry,
     the range blocks of the cue's window (:func:`spread_top`): each fold's best rate per
     range bin, ranked by value.
 
-    With ``contrast`` (a dwell with the ground's locus, :mod:`radar.clutter`) each of the
-    fold's ``FOLD_BANDS`` bands of rate has its own best rate per range bin, ranked by its
-    value over the band's surroundings in range (:func:`range_contrast`; ``value`` is then
-    that ratio): the ground's ridge and its aliases are strong along every range bin near
-    the radar and took, by value, every cell of a target nearer than the ground, in its own
+    With ``contrast`` (a dwell with the ground's locus, :mod:`radar.clutter`) every cell is
+    scored by its value over its own fine rate's surroundings in range
+    (:func:`range_contrast` on each row of the fold's map, before the reduction over
+    rates: :meth:`radar.keystone.KeystonePlan.fold_map`'s ``score``), and each of the fold's
+    ``FOLD_BANDS`` bands of rate keeps its best per range bin (``value`` is then that
+    ratio): the ground's ridge and its aliases are strong along every range bin near the
+    radar and took, by value, every cell of a target nearer than the ground, in its own
     fold (one rate per bin) and in its range block's share (1006 ground cells above a 16 dB
-    target in one block). Without the ground's locus both stay off: on discrete stationary
+    target in one block). Scored after the reduction (each band's best rate over the
+    band's best rates around it), a ridge alias 0.1-0.3 m/s from a target in its band
+    filled the target's surroundings: its contrast was 2.3 (near-target seed 13), 78 in its
+    own row. Without the ground's locus both stay off: on discrete stationary
     clutter (tests/test_ranges.py) bands and contrast each lost targets that value alone
     kept (a clutter point's aliases fill the bands' lists and raise a near target's
     reference mean)."""
@@ -184,7 +189,8 @@ def keystone_candidates(x, sizes: KeystoneSizes, vc: ValidCue, g: Geometry,
             return np.empty(0), np.empty(0), np.empty(0)
         edges = np.clip(np.linspace(0, n_c, n_bands + 1).astype(int), ok[0], ok[-1] + 1)
         bands = [(b0, b1) for b0, b1 in zip(edges[:-1], edges[1:], strict=True) if b1 > b0]
-        maps = [plan.fold_map(fold, b0, b1, n_cols) for b0, b1 in bands]
+        maps = [plan.fold_map(fold, b0, b1, n_cols, range_contrast if contrast else None)
+                for b0, b1 in bands]
         out = []
         for i, ((b0, b1), fm) in enumerate(zip(bands, maps, strict=True)):
             v = keystone.rate_of_row(fold, fm.row, profile, n_c)
@@ -203,7 +209,7 @@ def keystone_candidates(x, sizes: KeystoneSizes, vc: ValidCue, g: Geometry,
             if i + 1 < len(maps):
                 peak &= ~((fm.row == b1 - 1) & (maps[i + 1].value >= val))
             keep = np.nonzero(inside & peak)[0]
-            score = range_contrast(val) if contrast else val / (n_c * n_cols)
+            score = val if contrast else val / (n_c * n_cols)
             out.append((rho_ref[keep], v[keep], score[keep]))
         rho_ref, v, score = (np.concatenate(a) for a in zip(*out, strict=True))
         best = spread_top(rho_ref, score, n_keep, vc.range_window)

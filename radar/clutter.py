@@ -57,6 +57,22 @@ below it.) The price: a target is tested against the ground of each fold at its 
 nearest of which lies within a fold's rate (44 deg of azimuth) of the ridge straight ahead,
 at the ground's depression; it survives by the depression's difference from its own.
 
+Where that difference is too small for two rows (a target whose rate lies a whole number
+of folds from the ridge's, within the ridge band of the aliases: about 20 % of the rates of
+a target nearer than the ground, its alias 1-6 deg from the cue), the cell is tested
+against its own fold's ground alone when nothing but a point of its own fold can be there
+(:meth:`GroundCheck.stands_out`): one source near the cue fits it within noise
+(``FIT_QUANTILE``), its acceleration sweeps little rate over the dwell (``SWEEP_MAX_MPS``),
+and in its best beam of the cue's cone it is one Doppler bin wide (``DOPPLER_CONTRAST``
+over its rates 2-4 bins away), stands ``locus_min`` over the cells along the ground's locus
+through it (range bins either side, at the rate the ridge's rate moves to there: the
+ground, and its aliases, are continuous along it) and ``FOLD_DOMINANCE`` over its own
+aliases one to ``ALIAS_FOLDS`` folds away (an alias is about as strong as its source, a
+point's own fold stands over its aliases). A target there is then found (near-target
+seeds 0-17 at 22 dB: 17 found, 14 before) and the ground's aliases are not (clutter-only
+seeds 0-17: no report; with the locus test alone, or the fold test without its two bins
+of Doppler, ridge aliases were reported on seeds 4 and 7).
+
 **Ridge.** The ground's Doppler spectrum at a range ends at the ridge ``|q| = 1``, where it
 piles up (the azimuth extent of a Doppler bin diverges there); its Doppler sidelobes reach
 cells just beyond it with the ridge's direction. A cell within ``ridge_tolerance_mps`` beyond
@@ -90,17 +106,41 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.stats
 
 from frames import az_el_from_direction, direction_from_az_el
 from radar.doa import cell_channels, channel_amplitudes, range_spectra, steering
 from radar.dwell import beam_noise_floor
-from radar.ground import down_in_radar, ground_directions, horizontal_basis
+from radar.ground import down_in_radar, ground_directions, ground_rate_span, horizontal_basis
 from radar.profile import RadarProfile
+from radar.selection import CONTRAST_GUARD, CONTRAST_REF
 from radar.types import Calibration, ValidCue
 
 #: azimuth steps (each way) of the ground across the ridge band a cell near the ridge is
 #: tested against (module docstring, "Ridge")
 RIDGE_BAND_STEPS = 4
+#: the target hypothesis' residual quantile on noise below which a cell counts as one source
+#: near the cue (:attr:`GroundCheck.fit_max`)
+FIT_QUANTILE = 0.999
+#: folds each way whose alias of a cell :meth:`GroundCheck.stands_out` compares it with, and
+#: the power its own fold must hold over each (2 = 3 dB)
+ALIAS_FOLDS, FOLD_DOMINANCE = 3, 2.0
+#: the most rate (m/s) a cell's acceleration may sweep over the dwell for
+#: :meth:`GroundCheck.stands_out` to judge it: a faster sweep gathers the ground of every
+#: rate it crosses (a -1.2 m/s^2 cell 15 dB over the noise, nothing at constant rate, stood
+#: out by sweeping through a ridge alias's patches)
+SWEEP_MAX_MPS = 0.25
+#: the power a cell must hold over the mean of the cells ``_DOPPLER_SIDES`` Doppler bins from
+#: it at its range (10 dB): a point at constant rate is one bin wide, the ground's Doppler
+#: spectrum and an alias' (its migration's mismatch cuts its time in a range bin) are
+#: wider (ground-acceptance's near-target seeds: 15 dB for the target, 4-5 dB for ridge
+#: aliases that passed the other tests)
+DOPPLER_CONTRAST = 10.0
+_DOPPLER_SIDES = np.array([-4.0, -3.0, -2.0, 2.0, 3.0, 4.0])
+#: range and Doppler offsets (bins) about each alias' cell: the source of an alias lies
+#: within two bins of it (a ridge's peak 0.5 range and 1.5 Doppler bins off: clutter-only
+#: seed 4)
+_ALIAS_STEPS = np.arange(-2.0, 2.01, 0.5)
 #: cue-cone directions per axis of the target hypothesis' grid (a square grid cut to the
 #: disc; the cone is a fraction of a beamwidth, so the grid's straddle is negligible)
 _CONE_GRID = 7
@@ -133,12 +173,13 @@ class GroundCheck:
     basis: tuple[np.ndarray, np.ndarray]  # horizontal_basis(down)
     margin: float  # in units of noise: what a detection's target hypothesis must win by
     screen_margin: float  # the same for a stage-1 cell (:meth:`on_ground`)
+    locus_min: float  # the locus contrast that frees a cell from the ground's aliases
 
     @classmethod
     def of(cls, cube: np.ndarray, profile: RadarProfile, vc: ValidCue,
            calibration: Calibration | None, *, cue_cone_deg: float = 3.0,
            ridge_tolerance_mps: float = 1.0, margin: float = 6.0,
-           screen_margin: float = 4.0) -> GroundCheck | None:
+           screen_margin: float = 4.0, locus_contrast: float = 20.0) -> GroundCheck | None:
         """The check for ``vc``, or None without platform motion and height."""
         if vc.platform_velocity is None or vc.height_agl_m is None:
             return None
@@ -152,7 +193,7 @@ class GroundCheck:
         return cls(cube, profile, calibration, float(vc.height_agl_m),
                    np.asarray(vc.platform_velocity, float), down, steering(profile, dirs),
                    ridge_tolerance_mps, np.asarray(vc.u, float), cone, horizontal_basis(down),
-                   float(margin), float(screen_margin))
+                   float(margin), float(screen_margin), float(locus_contrast))
 
     @functools.cached_property
     def noise(self) -> float:
@@ -167,6 +208,13 @@ class GroundCheck:
         """The channels' range spectra (:func:`radar.doa.range_spectra`), for every
         :meth:`on_ground` of the dwell."""
         return range_spectra(self.cube)
+
+    @functools.cached_property
+    def fit_max(self) -> float:
+        """The target hypothesis' residual (:func:`target_residual`) that one source near
+        the cue leaves on noise with probability ``1 - FIT_QUANTILE``: a gamma variable of
+        ``n_rx - 1`` complex degrees of freedom, in units of the noise."""
+        return float(scipy.stats.gamma.ppf(FIT_QUANTILE, self.profile.n_rx - 1)) * self.noise
 
     def hypotheses(self, range_m: float, rate_mps: float, folds: bool = True) -> tuple:
         """The ground hypotheses of a cell (module docstring): ``(fold (H,), range (H,),
@@ -227,10 +275,12 @@ class GroundCheck:
         keep = ok.any(axis=1)
         return k[keep], r[keep], v[keep], u[keep], ok[keep]
 
-    def ground_residual(self, y: np.ndarray, range_m: float, rate_mps: float) -> float:
+    def ground_residual(self, y: np.ndarray, range_m: float, rate_mps: float,
+                        folds: bool = True) -> float:
         """``R_g``: the least residual of ``y`` (n_rx,) outside the span of a hypothesis'
-        steering vectors (:meth:`hypotheses`); ``inf`` where no ground lies."""
-        *_, u, ok = self.hypotheses(range_m, rate_mps)
+        steering vectors (:meth:`hypotheses`, every fold's or fold 0's alone); ``inf``
+        where no ground lies."""
+        *_, u, ok = self.hypotheses(range_m, rate_mps, folds)
         return span_residual(y, steering(self.profile, u), ok)
 
     def in_cone(self, range_m: float, rate_mps: float) -> bool:
@@ -242,12 +292,89 @@ class GroundCheck:
         *_, u, ok = self.hypotheses(range_m, rate_mps, folds=False)
         return bool(np.any((u @ self.u_cue >= math.cos(self.cone_rad)) & ok))
 
-    def _is_ground(self, y: np.ndarray, range_m: float, rate_mps: float,
+    def stands_out(self, range_m: float, rate_mps: float, accel_mps2: float) -> bool:
+        """Whether the cell is a point of its own fold, not part of the ground's locus nor
+        any fold's alias (module docstring, "Folds"), in its best beam of the cue's cone:
+
+        * its power is ``DOPPLER_CONTRAST`` times the mean of the cells 2-4 Doppler bins
+          either side at its range: a point in Doppler;
+        * its power over the mean power of the cells along the ground's locus through it
+          is at least ``locus_min``: ``CONTRAST_REF`` range bins each side beyond
+          ``CONTRAST_GUARD`` (:mod:`radar.selection`), each at the rate the ridge's rate has
+          moved by there, ``v + ridge(r') - ridge(r)`` (:func:`radar.ground
+          .ground_rate_span`), which holds for every fold's alias of the ground alike;
+        * its power is ``FOLD_DOMINANCE`` times that of the same cell ``k`` folds away
+          (``k = +-1 .. +-ALIAS_FOLDS``: rate ``v + k rate_span``, range moved by the
+          range-Doppler coupling), each the best within two range and Doppler bins: a
+          cell that is another fold's alias is about as strong as that fold's (the
+          ground's ridge one fold from its own was within 0.2-3 dB of it), a point's own
+          fold stands 4-8 dB over its aliases.
+
+        The cell is taken at its peak within half a bin of range and rate; quick channel
+        vectors (:func:`radar.doa.cell_channels`) for it and its references alike."""
+        p = self.profile
+
+        def channels(rr, vv, acc):
+            return cell_channels(self.cube, p, rr, vv, acc, self.calibration,
+                                 spectra=self.spectra)
+
+        # the cell's peak within half a bin each way (a stage-1 cell straddles)
+        dr, dv = (m.ravel() for m in np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5]))
+        ys = channels(range_m + dr * p.range_bin, rate_mps + dv * p.doppler_bin, accel_mps2)
+        best = int(np.argmax(np.einsum("kr,kr->k", ys.conj(), ys).real))
+        y0 = ys[best]
+        range_m = range_m + dr[best] * p.range_bin
+        rate_mps = rate_mps + dv[best] * p.doppler_bin
+        j = np.r_[-(CONTRAST_GUARD + CONTRAST_REF):-CONTRAST_GUARD,
+                  CONTRAST_GUARD + 1:CONTRAST_GUARD + CONTRAST_REF + 1]
+        r_locus = range_m + j * p.range_bin
+
+        def ridge(rr):
+            return ground_rate_span(np.maximum(rr, self.height_m), self.height_m,
+                                    self.velocity, self.down)[0]
+
+        v_locus = rate_mps + ridge(r_locus) - ridge(range_m)
+        k, dr, dv = (g.ravel() for g in np.meshgrid(np.r_[-ALIAS_FOLDS:0, 1:ALIAS_FOLDS + 1],
+                                                     _ALIAS_STEPS, _ALIAS_STEPS, indexing="ij"))
+        coupling = p.f0 * p.chirp_time / p.bandwidth
+        r_alias = range_m - k * p.rate_span * coupling + dr * p.range_bin
+        v_alias = rate_mps + k * p.rate_span + dv * p.doppler_bin
+
+        a = self.a_cue[int(np.argmax(np.abs(self.a_cue.conj() @ y0)))]
+        power = float(np.abs(y0 @ a.conj()) ** 2)
+        # the ground is stationary: its cells are measured without acceleration too
+        accels = {float(accel_mps2), 0.0}
+
+        def beam_power(rr, vv):
+            return np.max([np.abs(channels(rr, vv, acc) @ a.conj()) ** 2 for acc in accels],
+                          axis=0)
+
+        side = rate_mps + _DOPPLER_SIDES * p.doppler_bin
+        sides = np.abs(channels(np.full(side.size, range_m), side, accel_mps2) @ a.conj()) ** 2
+        if not power >= DOPPLER_CONTRAST * float(np.mean(sides)):
+            return False
+        if not power >= self.locus_min * float(np.mean(beam_power(r_locus, v_locus))):
+            return False
+        return power >= FOLD_DOMINANCE * float(np.max(beam_power(r_alias, v_alias)))
+
+    def _is_ground(self, y: np.ndarray, range_m: float, rate_mps: float, accel_mps2: float,
                    margin: float) -> bool:
+        """The test of the module docstring; a cell that one source near the cue fits
+        within noise (:attr:`fit_max`), whose acceleration sweeps at most ``SWEEP_MAX_MPS``
+        and that stands out of the ground's locus and its aliases (:meth:`stands_out`) is
+        tested against its own fold's ground alone ("Folds")."""
         if self.in_cone(range_m, rate_mps):
             return True
-        return self.ground_residual(y, range_m, rate_mps) <= (target_residual(y, self.a_cue)
-                                                              + margin * self.noise)
+        r_t = target_residual(y, self.a_cue) + margin * self.noise
+        if self.ground_residual(y, range_m, rate_mps) > r_t:
+            return False
+        if r_t - margin * self.noise > self.fit_max:
+            return True
+        if self.ground_residual(y, range_m, rate_mps, folds=False) <= r_t:
+            return True
+        if abs(accel_mps2) * self.profile.dwell_time > SWEEP_MAX_MPS:
+            return True
+        return not self.stands_out(range_m, rate_mps, accel_mps2)
 
     def on_ground(self, range_m: np.ndarray, rate_mps: np.ndarray,
                   accel_mps2: np.ndarray) -> np.ndarray:
@@ -257,9 +384,11 @@ class GroundCheck:
         and a target beyond them is screened."""
         y = cell_channels(self.cube, self.profile, range_m, rate_mps, accel_mps2,
                           self.calibration, spectra=self.spectra)
-        return np.array([self._is_ground(yi, float(r), float(v), self.screen_margin)
-                         for yi, r, v in
-                         zip(y, np.ravel(range_m), np.ravel(rate_mps), strict=True)], bool)
+        r, v, a = np.broadcast_arrays(*(np.atleast_1d(np.asarray(z, float))
+                                        for z in (range_m, rate_mps, accel_mps2)))
+        return np.array([self._is_ground(yi, float(ri), float(vi), float(ai),
+                                         self.screen_margin)
+                         for yi, ri, vi, ai in zip(y, r, v, a, strict=True)], bool)
 
     def is_ground(self, fix) -> bool:
         """True when the cell's own ground lies in the cue's cone (:meth:`in_cone`) or the
@@ -267,7 +396,7 @@ class GroundCheck:
         its range, rate and acceleration) within the margin of one source near the cue."""
         y, _ = channel_amplitudes(self.cube, self.profile, fix.range, fix.range_rate,
                                   fix.accel, self.calibration)
-        return self._is_ground(y, fix.range, fix.range_rate, self.margin)
+        return self._is_ground(y, fix.range, fix.range_rate, fix.accel, self.margin)
 
 
 def span_residual(y: np.ndarray, a: np.ndarray, valid: np.ndarray) -> float:

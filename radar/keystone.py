@@ -26,6 +26,7 @@ Axis order: ``x`` is ``(n_chirps, n_samples)``; fold maps are ``(fine rate, rang
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,15 +118,18 @@ class KeystonePlan:
         k_hi = self.n_c if k_hi is None else k_hi
         return self._rows(k_hi - k_lo)[:, self._starts(fold) + k_lo]
 
-    def fold_map(self, fold: int, k_lo: int, k_hi: int, n_fft: int) -> FoldMap:
+    def fold_map(self, fold: int, k_lo: int, k_hi: int, n_fft: int,
+                 score: Callable[[np.ndarray], np.ndarray] | None = None) -> FoldMap:
         """Coherent map of one fold reduced over fine rate: best row per range bin.
 
         Equal to ``max_k |FFT_n fold_rows(fold)[k]|^2`` (amplitudes truncated to 2^-13 or
-        so, see below); computed in blocks of ``_BLOCK_ROWS`` fine-rate rows that stay in
-        cache (gather, range FFT and reduction per block), since the whole map of a fold is
-        ten times the size of a core's cache. The reduction over rows keeps the row index
-        in the low mantissa bits of the float32 amplitude, so one elementwise maximum
-        gives the best value and its row together.
+        so, see below), or with ``score`` to ``max_k score(|FFT_n fold_rows(fold)|^2)[k]``
+        (a non-negative function of each row along range, e.g. its contrast in range:
+        :func:`radar.selection.range_contrast`); computed in blocks of ``_BLOCK_ROWS``
+        fine-rate rows that stay in cache (gather, range FFT and reduction per block),
+        since the whole map of a fold is ten times the size of a core's cache. The
+        reduction over rows keeps the row index in the low mantissa bits of the float32
+        amplitude, so one elementwise maximum gives the best value and its row together.
         """
         bits = max(1, int(self.n_c - 1).bit_length())
         mask = np.int32((1 << bits) - 1)
@@ -135,8 +139,10 @@ class KeystonePlan:
         for k0 in range(k_lo, k_hi, _BLOCK_ROWS):
             b = min(_BLOCK_ROWS, k_hi - k0)
             rows = (view if b == _BLOCK_ROWS else self._rows(b))[:, starts + k0]
-            y = scipy.fft.fft(rows, n=n_fft, axis=1, workers=1, overwrite_x=True)
-            packed = np.abs(y).view(np.int32)
+            y = np.abs(scipy.fft.fft(rows, n=n_fft, axis=1, workers=1, overwrite_x=True))
+            if score is not None:
+                y = np.sqrt(score(np.square(y, dtype=np.float64))).astype(np.float32)
+            packed = y.view(np.int32)
             packed &= ~mask
             packed |= np.arange(k0, k0 + b, dtype=np.int32)[:, None]
             np.maximum(best, np.maximum.reduce(packed, axis=0), out=best)

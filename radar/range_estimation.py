@@ -213,7 +213,8 @@ def _ground_check(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibr
     return GroundCheck.of(cube, profile, vc, calibration, cue_cone_deg=settings.ground_cone_deg,
                           ridge_tolerance_mps=settings.ground_ridge_mps,
                           margin=settings.ground_margin,
-                          screen_margin=settings.ground_screen_margin)
+                          screen_margin=settings.ground_screen_margin,
+                          locus_contrast=settings.ground_locus_contrast)
 
 
 def _dwell_beam(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibration | None,
@@ -277,7 +278,9 @@ def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
         return miss(label)
     screened_out = 0
     if check is not None:
-        ground = check.on_ground(cand.range_m, cand.rate_mps, cand.accel_mps2)
+        # the cells' own accelerations: the search's, plus what the beam had removed
+        removed = vc.accel_centre if vc.accel_centre else cand.range_m * vc.los_rate**2
+        ground = check.on_ground(cand.range_m, cand.rate_mps, cand.accel_mps2 + removed)
         screened_out = int(ground.sum())
         cand = cand.take(~ground)
         if cand.value.size == 0:

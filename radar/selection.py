@@ -13,7 +13,8 @@ RANGE_BLOCKS = 16
 #: best rate per range bin when the ground's locus is known: with one per fold, the alias of
 #: the ground's ridge (27 dB over the noise on daa24, two folds away) took every range bin
 #: of a 22 dB target nearer than the ground, 1.7-2.9 m/s from it in the same fold (issue 14;
-#: a band is 0.8 m/s there)
+#: a band is 0.8 m/s there; the keystone scores each rate by its contrast before a band
+#: keeps its best, :func:`radar.candidates.keystone_candidates`)
 FOLD_BANDS = 8
 #: guard and reference cells each side of :func:`range_contrast`
 CONTRAST_GUARD, CONTRAST_REF = 3, 16

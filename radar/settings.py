@@ -67,6 +67,12 @@ class RangeSettings:
     ground_screen_margin : the same for a stage-1 cell (lower: its channel vector is a
         straddling cell's, a few dB weaker than the refined one's, and whatever passes is
         tested again, exactly, as a detection).
+    ground_locus_contrast : a cell that one source near the cue fits as well as noise
+        allows and that stands this many times (in power) over the cells along the ground's
+        locus through it is tested against its own fold's ground alone: no alias of the
+        ground, which is spread along the locus by its migration's mismatch, makes a point
+        that strong (radar.clutter, "Folds"). 20 (13 dB) sits over the ground's own
+        fluctuation among the cells a dwell tests.
     max_memory_mib : the budget of a dwell's working memory beyond its cube (MiB; an upper
         bound from the search's sizes, :mod:`radar.plan`); the benchmark's dwells need at
         most about 240.
@@ -94,6 +100,7 @@ class RangeSettings:
     ground_ridge_mps: float = 1.0
     ground_margin: float = 6.0
     ground_screen_margin: float = 4.0
+    ground_locus_contrast: float = 20.0
 
     def __post_init__(self) -> None:
         if not 0 < self.pfa < 1:
@@ -110,7 +117,7 @@ class RangeSettings:
             raise ValueError("RangeSettings.max_ground_cells must be an integer >= 0, got "
                              f"{self.max_ground_cells!r}")
         for name in ("ground_cone_deg", "ground_ridge_mps", "ground_margin",
-                     "ground_screen_margin"):
+                     "ground_screen_margin", "ground_locus_contrast"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"RangeSettings.{name} must be a finite number >= 0, "

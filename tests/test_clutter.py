@@ -11,9 +11,12 @@ from test_clutter_cases import COARSE, QUICK
 from frames import direction_from_az_el
 from radar import PROFILES, Cue, RangeSettings, estimate_range, estimate_ranges
 from radar.clutter import GroundCheck, span_residual, target_residual
-from radar.doa import steering
+from radar.doa import channel_amplitudes, steering
+from radar.dwell import Geometry
 from radar.ground import ground_directions, ground_rate
 from sim import clutter_cases as cc
+from sim.cube import CubeSynthesizer, Target, amplitude_for_snr
+from sim.link_budget import coherent_gain_db
 
 H, V = 100.0, np.array([25.0, 0.0, 0.0])
 DOWN = np.array([0.0, 0.0, 1.0])
@@ -202,20 +205,20 @@ def _daa24_found(kind: str, seeds=range(12)) -> int:
 
 @pytest.mark.slow
 def test_issue_14_clutter_demands_on_daa24():
-    """Issue 14's clutter demands, daa24, on seeds 0-5 (where the check was developed) and
-    6-11 (fresh when stage 1 was last changed) together (docs/range_estimation.md):
-    clutter-only dwells report a target in at most 2 of 12 (measured 0); a 22 dB target
-    nearer than the ground, inside its Doppler, found within 1 m in >= 10 of 12 (measured
-    11; 7 before the bands and contrast of radar.selection)."""
-    assert _daa24_found("clutter_only") <= 2
-    assert _daa24_found("near_target") >= 10
+    """Issue 14's clutter demands, daa24, on seeds 0-11 (docs/range_estimation.md):
+    clutter-only dwells report a target in at most 1 of 12 (measured 0 on seeds 0-29); a
+    22 dB target nearer than the ground, inside its Doppler, found within 1 m in >= 11 of
+    12 (measured 12; 7 before the bands and contrast of radar.selection, 11 before the
+    check's fold-alias test, radar.clutter "Folds"; 29 of 30 on seeds 0-29)."""
+    assert _daa24_found("clutter_only") <= 1
+    assert _daa24_found("near_target") >= 11
 
 
 @pytest.mark.slow
 def test_issue_14_fast_target_demand_on_daa24():
-    """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 8 of 12 (seeds
-    0-11, measured 10; 9 before the bands and contrast of radar.selection)."""
-    assert _daa24_found("fast_target") >= 8
+    """A 25 dB target among the ground's ranges closing at 35-45 m/s: >= 10 of 12 (seeds
+    0-11, measured 12; 10 before the rows' contrast and the fold-alias test)."""
+    assert _daa24_found("fast_target") >= 10
 
 
 def test_ground_just_off_the_ridge_in_a_cell_beyond_it_is_ground(monkeypatch):
@@ -239,7 +242,7 @@ def test_ground_just_off_the_ridge_in_a_cell_beyond_it_is_ground(monkeypatch):
         for _ in range(100):
             y = math.sqrt(10 ** 2.5 / p.n_rx) * np.exp(2j * np.pi * rng.random()) * a
             y = y + _noise(rng, p.n_rx)
-            n += not check._is_ground(y, r, rate, check.margin)
+            n += not check._is_ground(y, r, rate, 0.0, check.margin)
         return n
 
     # the check's geometry only: no cube is read (its noise is set to the draws' unit)
@@ -249,3 +252,80 @@ def test_ground_just_off_the_ridge_in_a_cell_beyond_it_is_ground(monkeypatch):
     assert kept(check) == 0
     monkeypatch.setattr("radar.clutter.RIDGE_BAND_STEPS", 0)
     assert kept(check) > 50
+
+
+#: daa24's 1024 chirps (folds 6.4 m of migration apart) with 500 samples (to 600 m)
+LONG = PROFILES["daa24"].with_(samples_per_chirp=500, sample_rate=0.5e6, name="long24")
+
+
+def _ridge_alias_dwell(with_target: bool):
+    """A ridge of 20 dB points straight ahead at the ground's depression and ridge rate,
+    ``ridge(r) = -25 cos(asin(100 / r))``, every range bin from 400 to 520 m, and (or not) a
+    22 dB point target at 460 m two folds and 0.1 m/s beyond the ridge there (inside the
+    aliases' ridge band, where the check tests the ridge's direction), at a cue 10 deg down
+    (the ridge 12.6 deg down there: two rows hardly tell them apart). Returns the check,
+    the target's ``(range, rate)`` and a ridge alias's cell in the target's fold, at 430 m."""
+    p = LONG
+    rng = np.random.default_rng(5)
+    t_ref = Geometry.of(p).t_ref
+
+    def ridge(r):
+        return -25.0 * math.cos(math.asin(H / r))
+
+    def amp(snr_db):
+        return amplitude_for_snr(snr_db - coherent_gain_db(p), phase_rad=2 * math.pi
+                                 * rng.random())
+
+    def point(r0, v, u, snr_db):
+        return Target(lambda t, r0=r0, v=v: r0 + v * (np.asarray(t) - t_ref), u, amp(snr_db))
+
+    targets = [point(r, ridge(r), ground_directions(r, H, 0.0, DOWN), 20.0)
+               for r in np.arange(400.0, 520.0, p.range_bin)]
+    cue = Cue(0.0, math.radians(-10.0), platform_velocity=tuple(V), height_agl_m=H)
+    r_t = 460.0
+    v_t = ridge(r_t) + 2 * p.rate_span - 0.1
+    if with_target:
+        targets.append(point(r_t, v_t, cue.validated(p).u, 22.0))
+    cube = CubeSynthesizer(p).synthesize(targets, seed=5)
+    check = GroundCheck.of(cube, p, cue.validated(p), None)
+    return check, (r_t, v_t), (430.0, ridge(430.0) + 2 * p.rate_span)
+
+
+def _ground(check, cell) -> bool:
+    y, _ = channel_amplitudes(check.cube, check.profile, cell[0], cell[1], 0.0, None)
+    return check._is_ground(y, cell[0], cell[1], 0.0, check.margin)
+
+
+def test_a_point_on_a_ridge_alias_is_a_target_and_the_alias_is_ground():
+    """The fold-alias blindness (module docstring, "Folds"): the target's cell is ground by
+    the residuals alone (the alias hypothesis' ridge direction fits it as well as the cue),
+    a target once it stands out (:meth:`GroundCheck.stands_out`); a cell of the ridge's
+    alias stays ground either way, with the target there or not."""
+    check, target, alias = _ridge_alias_dwell(with_target=True)
+    assert check.stands_out(*target, 0.0) and not _ground(check, target)
+    assert not check.stands_out(*alias, 0.0) and _ground(check, alias)
+    blind = replace(check, locus_min=math.inf)
+    assert _ground(blind, target)
+    empty, _, alias = _ridge_alias_dwell(with_target=False)
+    assert _ground(empty, target) and _ground(empty, alias)
+
+
+def test_stage_1_cells_are_judged_at_their_own_acceleration(monkeypatch):
+    """The beam of a cue with a line of sight rate has each range bin's geometric
+    acceleration ``rho w^2`` removed, so its stage-1 cells hold accelerations relative to
+    it: the check reads the cube, so it gets theirs plus ``rho w^2`` (at 0 a drone's cell
+    was smeared into the ground's fit and lost: enc-1-0060, issue 15)."""
+    seen = []
+    real = GroundCheck.on_ground
+
+    def spy(self, range_m, rate_mps, accel_mps2):
+        seen.append((np.asarray(range_m), np.asarray(accel_mps2)))
+        return real(self, range_m, rate_mps, accel_mps2)
+
+    monkeypatch.setattr(GroundCheck, "on_ground", spy)
+    case = cc.clutter_only(0, QUICK, COARSE)
+    w = 0.02
+    estimate_ranges(case.cube, QUICK, replace(case.cue, los_rate=w, accel_max=0.0))
+    assert seen
+    for r, a in seen:
+        assert np.allclose(a, r * w**2)

@@ -6,6 +6,7 @@ from radar_fixtures import FULL77, SMALL77, clairvoyant_db, target_cube
 from radar import keystone
 from radar.beamform import beam_weights, beamform
 from radar.dwell import Geometry
+from radar.selection import range_contrast
 
 P = SMALL77
 U = np.array([1.0, 0, 0])
@@ -99,6 +100,23 @@ def test_blocked_fold_map_equals_the_whole_map_reduced(monkeypatch):
         cols = np.arange(plan.n_cols)
         np.testing.assert_allclose(y[fm.row - k_lo, cols], y.max(axis=0), rtol=1e-4)
         assert np.mean(fm.row - k_lo == np.argmax(y, axis=0)) > 0.99
+
+
+def test_a_scored_fold_map_is_the_best_score_of_its_rows(monkeypatch):
+    """With ``score``: the best of ``score(|FFT rows|^2)`` over rows, per range bin (the
+    rows' contrast in range here), against the whole map scored at once."""
+    monkeypatch.setattr(keystone, "_BLOCK_ROWS", 20)
+    rng = np.random.default_rng(4)
+    x = ((rng.standard_normal(P.cube_shape[1:]) + 1j * rng.standard_normal(P.cube_shape[1:]))
+         / np.sqrt(2)).astype(np.complex64)
+    plan = keystone.KeystonePlan(x, P, range(-1, 2), n_cols=P.samples_per_chirp // 2)
+    for fold, (k_lo, k_hi) in [(-1, (3, 70)), (1, (0, P.chirps_per_dwell))]:
+        y = range_contrast(np.abs(scipy.fft.fft(plan.fold_rows(fold, k_lo, k_hi),
+                                                axis=-1)) ** 2)
+        fm = plan.fold_map(fold, k_lo, k_hi, plan.n_cols, range_contrast)
+        np.testing.assert_allclose(fm.value, y.max(axis=0), rtol=1e-4)
+        cols = np.arange(plan.n_cols)
+        np.testing.assert_allclose(y[fm.row - k_lo, cols], y.max(axis=0), rtol=1e-4)
 
 
 def test_folds_are_told_apart_by_their_migration():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from radar_fixtures import MID24, clairvoyant_db
 
-from radar import Cue, RangeSettings, groups
+from radar import Cue, RangeSettings, groups, keystone
 from radar.beamform import beam_weights, beamform
 from radar.candidates import KeystoneSizes, group_candidates, keystone_candidates
 from radar.dwell import Geometry
@@ -67,7 +67,7 @@ def test_banded_cells_are_each_bands_best_rate_by_contrast():
 RIDGE_RATE, TARGET_RATE, TARGET_RANGE = -24.0, -22.5, 330.0
 
 
-def _ridge_and_target_beam(seed=3):
+def _ridge_and_target_beam(seed=3, target_rate=TARGET_RATE):
     p = MID24
     rng = np.random.default_rng(seed)
     t_ref = Geometry.of(p).t_ref
@@ -82,7 +82,7 @@ def _ridge_and_target_beam(seed=3):
 
     targets = [Target(mover(r, RIDGE_RATE), u, amp(30.0))
                for r in np.arange(290.0, 370.0, p.range_bin)]
-    targets.append(Target(mover(TARGET_RANGE, TARGET_RATE), u, amp(20.0)))
+    targets.append(Target(mover(TARGET_RANGE, target_rate), u, amp(20.0)))
     cube = CubeSynthesizer(p).synthesize(targets, seed=seed)
     return beamform(cube, beam_weights(p, u))
 
@@ -125,3 +125,31 @@ def test_the_grouped_search_keeps_a_target_beside_a_ridge_by_contrast():
     assert not _has_target(plain, 2 * step)
     cand = group_candidates(x, grid, g, s, window, contrast=True)
     assert _has_target(cand, 2 * step)
+
+
+def test_the_keystone_scores_each_rate_before_its_band_keeps_one():
+    """The ridge 0.15 m/s (six Doppler bins) from the target, in its band: the band's best
+    rate at the target's range bin is the ridge's, so a contrast of band maxima never sees
+    the target (issue 14's near targets a whole number of folds from the ridge); scored
+    row by row, the target is its range block's first cell."""
+    p = MID24
+    rate = RIDGE_RATE - 0.15
+    x = _ridge_and_target_beam(target_rate=rate)
+    g = Geometry.of(p)
+    window = (250.0, 410.0)
+    vc = Cue(0.0, 0.0, range_window=window, rate_window=(-27.0, -20.0),
+             accel_max=0.0).validated(p)
+    s = RangeSettings()
+    sizes = replace(KeystoneSizes.of(p, vc, s), n_keep=32)
+    cand = keystone_candidates(x, sizes, vc, g, s, contrast=True)
+    near = (np.abs(cand.range_m - TARGET_RANGE) < 3.5) & (np.abs(cand.rate_mps - rate)
+                                                          < 2 * p.doppler_bin)
+    assert near.any() and abs(cand.range_m[np.argmax(cand.value)] - TARGET_RANGE) < 3.5
+    # the unscored band maximum at the target's bin is the ridge
+    plan = keystone.KeystonePlan(x, p, sizes.folds, n_cols=sizes.n_cols)
+    fold = int(keystone.fold_index(rate, p))
+    fm = plan.fold_map(fold, 0, p.chirps_per_dwell, sizes.n_cols)
+    beat = keystone.beat_bin_range(np.arange(sizes.n_cols), sizes.n_cols, p)
+    col = int(np.argmin(np.abs(beat - TARGET_RANGE)))
+    best = keystone.rate_of_row(fold, fm.row[col - 1:col + 2], p, p.chirps_per_dwell)
+    assert np.all(np.abs(best - RIDGE_RATE) < 0.05)
