@@ -166,9 +166,10 @@ def range_kinematics(x: np.ndarray, own: OwnshipState) -> np.ndarray:
 
 def los_rate(tr: Track, t: float, own: OwnshipState) -> tuple[float, float]:
     """``(mean, sigma)`` (rad/s) of the line of sight's angular rate ``|rel x v_rel| /
-    |rel|^2`` at ``t``: over a bank's range hypotheses (its components, weighted), each by
-    the unscented transform of its state, so ``sigma`` holds both what each hypothesis
-    does not know and how far they disagree (a filter without components: its state's)."""
+    |rel|^2`` at ``t`` over a bank's range hypotheses (its components, weighted; a filter
+    without components: its state's): the mean of their rates at their states, and a
+    sigma that holds both what each hypothesis does not know (the spread of its unscented
+    sigma points about its rate) and how far they disagree."""
     state = tr.filter.state
     dt = max(t, tr.filter.t) - tr.filter.t
     if isinstance(state, RangeBank):
@@ -177,17 +178,18 @@ def los_rate(tr: Track, t: float, own: OwnshipState) -> tuple[float, float]:
     else:
         x, p = tr.filter.predicted(max(t, tr.filter.t))
         xs, ps, w = x[None, :], p[None], np.ones(1)
-    wm, wc, _ = ut.weights(xs.shape[1])
+    _, wc, _ = ut.weights(xs.shape[1])
     means, variances = [], []
     for x, p in zip(xs, ps, strict=True):
-        sig = ut.sigma_points(x, repair(p))
+        sig = ut.sigma_points(x, repair(p))  # sig[0] is x itself
         rel = sig[:, POS] - own.position_ned_m
         vrel = sig[:, VEL] - own.velocity_ned_mps
         omega = np.linalg.norm(np.cross(rel, vrel), axis=1) / np.maximum(
             np.einsum("ki,ki->k", rel, rel), 1e-6)
-        m = omega[0] + wm @ (omega - omega[0])
-        means.append(m)
-        variances.append(max(float(wc @ (omega - m) ** 2), 0.0))
+        # the rate at the state itself: a norm's unscented mean is biased off zero (a
+        # head-on's 0.001 rad/s came out 0.0045, 0.03 m/s^2 at 1.5 km)
+        means.append(omega[0])
+        variances.append(max(float(wc @ (omega - omega[0]) ** 2), 0.0))
     means, variances = np.array(means), np.array(variances)
     mean = float(w @ means)
     return mean, math.sqrt(float(w @ (variances + (means - mean) ** 2)))
