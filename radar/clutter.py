@@ -137,6 +137,9 @@ SWEEP_MAX_MPS = 0.25
 #: aliases that passed the other tests)
 DOPPLER_CONTRAST = 10.0
 _DOPPLER_SIDES = np.array([-4.0, -3.0, -2.0, 2.0, 3.0, 4.0])
+#: the most power a quick cell loses to its straddle (3.9 dB at half a bin in range and in
+#: rate, radar.doa.cell_channels), by which the first look's Doppler test is eased
+_STRADDLE = 2.5
 #: range and Doppler offsets (bins) about each alias' cell: the source of an alias lies
 #: within two bins of it (a ridge's peak 0.5 range and 1.5 Doppler bins off: clutter-only
 #: seed 4)
@@ -290,11 +293,15 @@ class GroundCheck:
         ground (a target on the ground's locus in range, rate and direction at once is one
         the radar cannot see; the camera still does)."""
         *_, u, ok = self.hypotheses(range_m, rate_mps, folds=False)
+        return self._cone_hit(u, ok)
+
+    def _cone_hit(self, u: np.ndarray, ok: np.ndarray) -> bool:
         return bool(np.any((u @ self.u_cue >= math.cos(self.cone_rad)) & ok))
 
-    def stands_out(self, range_m: float, rate_mps: float, accel_mps2: float) -> bool:
-        """Whether the cell is a point of its own fold, not part of the ground's locus nor
-        any fold's alias (module docstring, "Folds"), in its best beam of the cue's cone:
+    def stands_out(self, range_m, rate_mps, accel_mps2) -> np.ndarray:
+        """``(K,)``: whether each cell is a point of its own fold, not part of the ground's
+        locus nor any fold's alias (module docstring, "Folds"), in its best beam of the
+        cue's cone:
 
         * its power is ``DOPPLER_CONTRAST`` times the mean of the cells 2-4 Doppler bins
           either side at its range: a point in Doppler;
@@ -310,71 +317,113 @@ class GroundCheck:
           ground's ridge one fold from its own was within 0.2-3 dB of it), a point's own
           fold stands 4-8 dB over its aliases.
 
-        The cell is taken at its peak within half a bin of range and rate; quick channel
-        vectors (:func:`radar.doa.cell_channels`) for it and its references alike."""
+        Each cell is taken at its peak within half a bin of range and rate (once a first
+        look at it as given, eased by ``_STRADDLE``, has found it narrow in Doppler), its
+        references (the ground's, stationary) at its acceleration and at rest; quick
+        channel vectors (:func:`radar.doa.cell_channels`) for it and its references alike,
+        every cell's at once, stage by stage."""
         p = self.profile
+        r, v, acc = (np.array(z, float) for z in np.broadcast_arrays(
+            *(np.atleast_1d(np.asarray(z, float)) for z in (range_m, rate_mps, accel_mps2))))
+        out = np.zeros(r.size, bool)
+        if r.size == 0:
+            return out
 
-        def channels(rr, vv, acc):
-            return cell_channels(self.cube, p, rr, vv, acc, self.calibration,
-                                 spectra=self.spectra)
+        def channels(rr, vv, aa):
+            """The cells ``(K, m)`` about each of ``K`` cells: ``(K, m, n_rx)``."""
+            y = cell_channels(self.cube, p, rr.ravel(), vv.ravel(),
+                              np.broadcast_to(aa, rr.shape).ravel(), self.calibration,
+                              spectra=self.spectra)
+            return y.reshape(rr.shape + (p.n_rx,))
 
-        # the cell's peak within half a bin each way (a stage-1 cell straddles)
-        dr, dv = (m.ravel() for m in np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5]))
-        ys = channels(range_m + dr * p.range_bin, rate_mps + dv * p.doppler_bin, accel_mps2)
-        best = int(np.argmax(np.einsum("kr,kr->k", ys.conj(), ys).real))
-        y0 = ys[best]
-        range_m = range_m + dr[best] * p.range_bin
-        rate_mps = rate_mps + dv[best] * p.doppler_bin
-        j = np.r_[-(CONTRAST_GUARD + CONTRAST_REF):-CONTRAST_GUARD,
-                  CONTRAST_GUARD + 1:CONTRAST_GUARD + CONTRAST_REF + 1]
-        r_locus = range_m + j * p.range_bin
+        w = np.empty((r.size, p.n_rx), complex)  # each cell's best beam of the cone
+        power = np.empty(r.size)
 
-        def ridge(rr):
-            return ground_rate_span(np.maximum(rr, self.height_m), self.height_m,
-                                    self.velocity, self.down)[0]
+        def point(idx, y0):
+            w[idx] = self.a_cue[np.argmax(np.abs(y0 @ self.a_cue.conj().T), axis=1)]
+            power[idx] = np.abs(np.einsum("kr,kr->k", y0, w[idx].conj())) ** 2
 
-        v_locus = rate_mps + ridge(r_locus) - ridge(range_m)
-        k, dr, dv = (g.ravel() for g in np.meshgrid(np.r_[-ALIAS_FOLDS:0, 1:ALIAS_FOLDS + 1],
-                                                     _ALIAS_STEPS, _ALIAS_STEPS, indexing="ij"))
-        coupling = p.f0 * p.chirp_time / p.bandwidth
-        r_alias = range_m - k * p.rate_span * coupling + dr * p.range_bin
-        v_alias = rate_mps + k * p.rate_span + dv * p.doppler_bin
+        def beam_power(idx, rr, vv, ground: bool):
+            pw = np.abs(np.einsum("kmr,kr->km", channels(rr, vv, acc[idx, None]),
+                                  w[idx].conj())) ** 2
+            moving = np.nonzero(acc[idx] != 0.0)[0]
+            if ground and moving.size:  # the ground is stationary: measured at rest too
+                pw[moving] = np.maximum(pw[moving], np.abs(np.einsum(
+                    "kmr,kr->km", channels(rr[moving], vv[moving],
+                                           np.zeros((moving.size, 1))),
+                    w[idx[moving]].conj())) ** 2)
+            return pw
 
-        a = self.a_cue[int(np.argmax(np.abs(self.a_cue.conj() @ y0)))]
-        power = float(np.abs(y0 @ a.conj()) ** 2)
-        # the ground is stationary: its cells are measured without acceleration too
-        accels = {float(accel_mps2), 0.0}
+        def narrow(idx, contrast):
+            sides = beam_power(idx, np.repeat(r[idx, None], _DOPPLER_SIDES.size, axis=1),
+                               v[idx, None] + _DOPPLER_SIDES * p.doppler_bin, ground=False)
+            return idx[power[idx] >= contrast * sides.mean(axis=1)]
 
-        def beam_power(rr, vv):
-            return np.max([np.abs(channels(rr, vv, acc) @ a.conj()) ** 2 for acc in accels],
-                          axis=0)
+        # a first look at the cell as given, the Doppler test eased by the most a straddle
+        # costs, then the survivors at their peak within half a bin each way
+        idx = np.arange(r.size)
+        point(idx, channels(r[:, None], v[:, None], acc[:, None])[:, 0])
+        idx = narrow(idx, DOPPLER_CONTRAST / _STRADDLE)
+        if idx.size:
+            dr, dv = (m.ravel() for m in np.meshgrid([-0.5, 0.0, 0.5], [-0.5, 0.0, 0.5]))
+            ys = channels(r[idx, None] + dr * p.range_bin, v[idx, None] + dv * p.doppler_bin,
+                          acc[idx, None])
+            best = np.argmax(np.einsum("kmr,kmr->km", ys.conj(), ys).real, axis=1)
+            r[idx] += dr[best] * p.range_bin
+            v[idx] += dv[best] * p.doppler_bin
+            point(idx, ys[np.arange(idx.size), best])
+            idx = narrow(idx, DOPPLER_CONTRAST)
+        if idx.size:
+            j = np.r_[-(CONTRAST_GUARD + CONTRAST_REF):-CONTRAST_GUARD,
+                      CONTRAST_GUARD + 1:CONTRAST_GUARD + CONTRAST_REF + 1]
 
-        side = rate_mps + _DOPPLER_SIDES * p.doppler_bin
-        sides = np.abs(channels(np.full(side.size, range_m), side, accel_mps2) @ a.conj()) ** 2
-        if not power >= DOPPLER_CONTRAST * float(np.mean(sides)):
-            return False
-        if not power >= self.locus_min * float(np.mean(beam_power(r_locus, v_locus))):
-            return False
-        return power >= FOLD_DOMINANCE * float(np.max(beam_power(r_alias, v_alias)))
+            def ridge(rr):
+                return ground_rate_span(np.maximum(rr, self.height_m), self.height_m,
+                                        self.velocity, self.down)[0]
 
-    def _is_ground(self, y: np.ndarray, range_m: float, rate_mps: float, accel_mps2: float,
-                   margin: float) -> bool:
-        """The test of the module docstring; a cell that one source near the cue fits
-        within noise (:attr:`fit_max`), whose acceleration sweeps at most ``SWEEP_MAX_MPS``
-        and that stands out of the ground's locus and its aliases (:meth:`stands_out`) is
-        tested against its own fold's ground alone ("Folds")."""
-        if self.in_cone(range_m, rate_mps):
-            return True
-        r_t = target_residual(y, self.a_cue) + margin * self.noise
-        if self.ground_residual(y, range_m, rate_mps) > r_t:
-            return False
-        if r_t - margin * self.noise > self.fit_max:
-            return True
-        if self.ground_residual(y, range_m, rate_mps, folds=False) <= r_t:
-            return True
-        if abs(accel_mps2) * self.profile.dwell_time > SWEEP_MAX_MPS:
-            return True
-        return not self.stands_out(range_m, rate_mps, accel_mps2)
+            r_locus = r[idx, None] + j * p.range_bin
+            v_locus = v[idx, None] + ridge(r_locus) - ridge(r[idx, None])
+            locus = beam_power(idx, r_locus, v_locus, ground=True)
+            idx = idx[power[idx] >= self.locus_min * locus.mean(axis=1)]
+        if idx.size:
+            k, dr, dv = (g.ravel() for g in np.meshgrid(
+                np.r_[-ALIAS_FOLDS:0, 1:ALIAS_FOLDS + 1], _ALIAS_STEPS, _ALIAS_STEPS,
+                indexing="ij"))
+            coupling = p.f0 * p.chirp_time / p.bandwidth
+            r_alias = r[idx, None] - k * p.rate_span * coupling + dr * p.range_bin
+            v_alias = v[idx, None] + k * p.rate_span + dv * p.doppler_bin
+            alias = beam_power(idx, r_alias, v_alias, ground=True)
+            idx = idx[power[idx] >= FOLD_DOMINANCE * alias.max(axis=1)]
+        out[idx] = True
+        return out
+
+    def _verdicts(self, y: np.ndarray, range_m, rate_mps, accel_mps2,
+                  margin: float) -> np.ndarray:
+        """``(K,)`` the test of the module docstring on channel vectors ``y`` (K, n_rx) of
+        the cells; a cell that one source near the cue fits within noise (:attr:`fit_max`),
+        whose acceleration sweeps at most ``SWEEP_MAX_MPS``, and that stands out of the
+        ground's locus and its aliases (:meth:`stands_out`) is tested against its own
+        fold's ground alone ("Folds")."""
+        r, v, a = np.broadcast_arrays(*(np.atleast_1d(np.asarray(z, float))
+                                        for z in (range_m, rate_mps, accel_mps2)))
+        ground = np.ones(r.size, bool)
+        undecided = []
+        for i in range(r.size):
+            k, _, _, u, ok = self.hypotheses(float(r[i]), float(v[i]))
+            own = k == 0
+            if self._cone_hit(u[own], ok[own]):
+                continue
+            r_t = target_residual(y[i], self.a_cue) + margin * self.noise
+            a_g = steering(self.profile, u)
+            if span_residual(y[i], a_g, ok) > r_t:
+                ground[i] = False
+            elif (r_t - margin * self.noise <= self.fit_max
+                  and span_residual(y[i], a_g[own], ok[own]) > r_t
+                  and abs(a[i]) * self.profile.dwell_time <= SWEEP_MAX_MPS):
+                undecided.append(i)
+        if undecided:
+            ground[undecided] = ~self.stands_out(r[undecided], v[undecided], a[undecided])
+        return ground
 
     def on_ground(self, range_m: np.ndarray, rate_mps: np.ndarray,
                   accel_mps2: np.ndarray) -> np.ndarray:
@@ -384,11 +433,7 @@ class GroundCheck:
         and a target beyond them is screened."""
         y = cell_channels(self.cube, self.profile, range_m, rate_mps, accel_mps2,
                           self.calibration, spectra=self.spectra)
-        r, v, a = np.broadcast_arrays(*(np.atleast_1d(np.asarray(z, float))
-                                        for z in (range_m, rate_mps, accel_mps2)))
-        return np.array([self._is_ground(yi, float(ri), float(vi), float(ai),
-                                         self.screen_margin)
-                         for yi, ri, vi, ai in zip(y, r, v, a, strict=True)], bool)
+        return self._verdicts(y, range_m, rate_mps, accel_mps2, self.screen_margin)
 
     def is_ground(self, fix) -> bool:
         """True when the cell's own ground lies in the cue's cone (:meth:`in_cone`) or the
@@ -396,7 +441,8 @@ class GroundCheck:
         its range, rate and acceleration) within the margin of one source near the cue."""
         y, _ = channel_amplitudes(self.cube, self.profile, fix.range, fix.range_rate,
                                   fix.accel, self.calibration)
-        return self._is_ground(y, fix.range, fix.range_rate, fix.accel, self.margin)
+        return bool(self._verdicts(y[None], fix.range, fix.range_rate, fix.accel,
+                                   self.margin)[0])
 
 
 def span_residual(y: np.ndarray, a: np.ndarray, valid: np.ndarray) -> float:

@@ -242,7 +242,7 @@ def test_ground_just_off_the_ridge_in_a_cell_beyond_it_is_ground(monkeypatch):
         for _ in range(100):
             y = math.sqrt(10 ** 2.5 / p.n_rx) * np.exp(2j * np.pi * rng.random()) * a
             y = y + _noise(rng, p.n_rx)
-            n += not check._is_ground(y, r, rate, 0.0, check.margin)
+            n += not check._verdicts(y[None], r, rate, 0.0, check.margin)[0]
         return n
 
     # the check's geometry only: no cube is read (its noise is set to the draws' unit)
@@ -293,7 +293,7 @@ def _ridge_alias_dwell(with_target: bool):
 
 def _ground(check, cell) -> bool:
     y, _ = channel_amplitudes(check.cube, check.profile, cell[0], cell[1], 0.0, None)
-    return check._is_ground(y, cell[0], cell[1], 0.0, check.margin)
+    return bool(check._verdicts(y[None], cell[0], cell[1], 0.0, check.margin)[0])
 
 
 def test_a_point_on_a_ridge_alias_is_a_target_and_the_alias_is_ground():
@@ -302,8 +302,8 @@ def test_a_point_on_a_ridge_alias_is_a_target_and_the_alias_is_ground():
     a target once it stands out (:meth:`GroundCheck.stands_out`); a cell of the ridge's
     alias stays ground either way, with the target there or not."""
     check, target, alias = _ridge_alias_dwell(with_target=True)
-    assert check.stands_out(*target, 0.0) and not _ground(check, target)
-    assert not check.stands_out(*alias, 0.0) and _ground(check, alias)
+    assert check.stands_out(*target, 0.0)[0] and not _ground(check, target)
+    assert not check.stands_out(*alias, 0.0)[0] and _ground(check, alias)
     blind = replace(check, locus_min=math.inf)
     assert _ground(blind, target)
     empty, _, alias = _ridge_alias_dwell(with_target=False)
