@@ -94,20 +94,26 @@ def _has_target(cand, tol_rate):
                        & (np.abs(cand.rate_mps - TARGET_RATE) < tol_rate)))
 
 
+def _keystone_search(x):
+    """The keystone's stage 1 on the ridge-and-target beam ``x`` (MID24, 250-410 m,
+    -27..-20 m/s, 32 cells): ``(search(contrast), sizes)``."""
+    p = MID24
+    vc = Cue(0.0, 0.0, range_window=(250.0, 410.0), rate_window=(-27.0, -20.0),
+             accel_max=0.0).validated(p)
+    s = RangeSettings()
+    sizes = replace(KeystoneSizes.of(p, vc, s), n_keep=32)
+    return (lambda contrast: keystone_candidates(x, sizes, vc, Geometry.of(p), s,
+                                                 contrast=contrast)), sizes
+
+
 def test_the_keystone_keeps_a_target_beside_a_ridge_only_by_contrast_in_bands():
     """One rate per range bin and fold, ranked by value: the ridge takes the target's range
     bins (issue 14's near target beside the ground ridge's alias). Bands and contrast: the
     target is its range block's first cell."""
     p, x = MID24, _ridge_and_target_beam()
-    g = Geometry.of(p)
-    window = (250.0, 410.0)
-    vc = Cue(0.0, 0.0, range_window=window, rate_window=(-27.0, -20.0),
-             accel_max=0.0).validated(p)
-    s = RangeSettings()
-    sizes = replace(KeystoneSizes.of(p, vc, s), n_keep=32)
-    plain = keystone_candidates(x, sizes, vc, g, s)
-    assert not _has_target(plain, 2 * p.doppler_bin)
-    cand = keystone_candidates(x, sizes, vc, g, s, contrast=True)
+    search, _ = _keystone_search(x)
+    assert not _has_target(search(False), 2 * p.doppler_bin)
+    cand = search(True)
     assert _has_target(cand, 2 * p.doppler_bin)
     best = int(np.argmax(cand.value))
     assert abs(cand.range_m[best] - TARGET_RANGE) < 3.5
@@ -135,13 +141,8 @@ def test_the_keystone_scores_each_rate_before_its_band_keeps_one():
     p = MID24
     rate = RIDGE_RATE - 0.15
     x = _ridge_and_target_beam(target_rate=rate)
-    g = Geometry.of(p)
-    window = (250.0, 410.0)
-    vc = Cue(0.0, 0.0, range_window=window, rate_window=(-27.0, -20.0),
-             accel_max=0.0).validated(p)
-    s = RangeSettings()
-    sizes = replace(KeystoneSizes.of(p, vc, s), n_keep=32)
-    cand = keystone_candidates(x, sizes, vc, g, s, contrast=True)
+    search, sizes = _keystone_search(x)
+    cand = search(True)
     near = (np.abs(cand.range_m - TARGET_RANGE) < 3.5) & (np.abs(cand.rate_mps - rate)
                                                           < 2 * p.doppler_bin)
     assert near.any() and abs(cand.range_m[np.argmax(cand.value)] - TARGET_RANGE) < 3.5
