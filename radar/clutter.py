@@ -215,8 +215,10 @@ class GroundCheck:
     @functools.cached_property
     def fit_max(self) -> float:
         """The target hypothesis' residual (:func:`target_residual`) that one source near
-        the cue leaves on noise with probability ``1 - FIT_QUANTILE``: a gamma variable of
-        ``n_rx - 1`` complex degrees of freedom, in units of the noise."""
+        the cue exceeds with probability ``1 - FIT_QUANTILE``: the residual is the noise's
+        outside the source's steering vector, a gamma variable of ``n_rx - 1`` complex
+        degrees of freedom times the noise variance (a little less where the cone's best
+        direction fits some noise too)."""
         return float(scipy.stats.gamma.ppf(FIT_QUANTILE, self.profile.n_rx - 1)) * self.noise
 
     def hypotheses(self, range_m: float, rate_mps: float, folds: bool = True) -> tuple:

@@ -9,7 +9,7 @@ import pytest
 from test_clutter_cases import COARSE, QUICK
 
 from frames import direction_from_az_el
-from radar import PROFILES, Cue, RangeSettings, estimate_range, estimate_ranges
+from radar import PROFILES, Cue, RangeSettings, clutter, estimate_range, estimate_ranges
 from radar.clutter import GroundCheck, span_residual, target_residual
 from radar.doa import channel_amplitudes, steering
 from radar.dwell import Geometry
@@ -329,3 +329,27 @@ def test_stage_1_cells_are_judged_at_their_own_acceleration(monkeypatch):
     assert seen
     for r, a in seen:
         assert np.allclose(a, r * w**2)
+
+
+def test_one_source_near_the_cue_fits_within_fit_max_as_often_as_its_quantile():
+    """Monte Carlo of :attr:`GroundCheck.fit_max`: a source 20 dB per channel inside the
+    cue's cone plus unit noise leaves a residual over it in about ``1 - FIT_QUANTILE`` of
+    draws (at most; the cone's search fits some noise), a source 10 deg off the cue in
+    most."""
+    p = PROFILES["daa24"]
+    check = GroundCheck.of(np.zeros((p.n_rx, 1, 1), np.complex64), p,
+                           cc.clutter_cue().validated(p), None)
+    check.__dict__["noise"] = 1.0
+    rng = np.random.default_rng(11)
+    cue = cc.clutter_cue()
+    inside = steering(p, direction_from_az_el(cue.az + math.radians(1.0),
+                                              cue.el - math.radians(1.0))[None])[0]
+    off = steering(p, direction_from_az_el(cue.az + math.radians(10.0), cue.el)[None])[0]
+    n = 4000
+    over = sum(target_residual(10.0 * np.exp(2j * np.pi * rng.random()) * inside
+                               + _noise(rng, p.n_rx), check.a_cue) > check.fit_max
+               for _ in range(n))
+    assert over <= 3 * n * (1 - clutter.FIT_QUANTILE) + 3
+    far = sum(target_residual(10.0 * off + _noise(rng, p.n_rx), check.a_cue) > check.fit_max
+              for _ in range(200))
+    assert far > 150
