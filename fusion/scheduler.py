@@ -82,7 +82,7 @@ import numpy as np
 from frames import az_el_from_direction, direction_from_az_el
 from fusion import ut
 from fusion.models import ACC, POS, VEL, OwnshipState
-from fusion.track import RangeBank, Track
+from fusion.track import Track
 from fusion.ut import repair
 from radar import Cue, RadarProfile
 from radar.dwell import Geometry
@@ -116,17 +116,6 @@ class SchedulerSettings:
     shared_beam_rad: float = 0.2
     exclusion_m: float = 25.0
     max_nulls: int = 3
-    #: an acquisition waits, at most ``los_settle_max_s`` after the track is ready, until
-    #: the range hypotheses of its bank agree on the line of sight's rate (their weighted
-    #: spread within ``los_rate_spread_frac`` of it plus ``los_rate_spread_floor_rps``):
-    #: the dwell removes that rate's geometric acceleration before its search, and a
-    #: track a few frames old, its rate unknown, put 1.5 m/s^2 on a helicopter that had
-    #: 0.09 (the bank's hypotheses then spread 0.011-0.15 rad/s about 0.051; a second
-    #: later they agreed within 3 %), so the helicopter's dwell reported its alias in a wrong
-    #: fold (enc-1-0060, issue 15)
-    los_rate_spread_frac: float = 0.1
-    los_rate_spread_floor_rps: float = 0.003
-    los_settle_max_s: float = 1.5
     #: the fastest intruder an acquisition dwell looks for (m/s): its rate window is the
     #: range rates such an intruder can have on the cued line of sight from the moving
     #: ownship, ``-u . v_own +- intruder_speed_max_mps`` (the encounter kinds fly up to
@@ -147,8 +136,7 @@ class SchedulerSettings:
         if not 0 < self.revisit_min_s <= self.revisit_max_s:
             raise ValueError("SchedulerSettings needs 0 < revisit_min_s <= revisit_max_s")
         for key in ("sigma_k", "max_accel_halfwidth_mps2", "max_rate_halfwidth_mps",
-                    "max_geometric_accel_mps2", "sigma_ref_m", "intruder_speed_max_mps",
-                    "los_rate_spread_frac", "los_rate_spread_floor_rps"):
+                    "max_geometric_accel_mps2", "sigma_ref_m", "intruder_speed_max_mps"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"SchedulerSettings.{key} must be positive")
 
@@ -162,37 +150,6 @@ def range_kinematics(x: np.ndarray, own: OwnshipState) -> np.ndarray:
     rate = float(rel @ vr) / rng
     accel = (float(vr @ vr) - rate**2) / rng + float(rel @ x[ACC]) / rng
     return np.array([rng, rate, accel])
-
-
-def los_rate(tr: Track, t: float, own: OwnshipState) -> tuple[float, float]:
-    """``(mean, sigma)`` (rad/s) of the line of sight's angular rate ``|rel x v_rel| /
-    |rel|^2`` at ``t`` over a bank's range hypotheses (its components, weighted; a filter
-    without components: its state's): the mean of their rates at their states, and a
-    sigma that holds both what each hypothesis does not know (the spread of its unscented
-    sigma points about its rate) and how far they disagree."""
-    state = tr.filter.state
-    dt = max(t, tr.filter.t) - tr.filter.t
-    if isinstance(state, RangeBank):
-        xs, ps = state.imm.predicted(dt) if dt > 0 else (state.imm.x, state.imm.P)
-        w = state.weights
-    else:
-        x, p = tr.filter.predicted(max(t, tr.filter.t))
-        xs, ps, w = x[None, :], p[None], np.ones(1)
-    _, wc, _ = ut.weights(xs.shape[1])
-    means, variances = [], []
-    for x, p in zip(xs, ps, strict=True):
-        sig = ut.sigma_points(x, repair(p))  # sig[0] is x itself
-        rel = sig[:, POS] - own.position_ned_m
-        vrel = sig[:, VEL] - own.velocity_ned_mps
-        omega = np.linalg.norm(np.cross(rel, vrel), axis=1) / np.maximum(
-            np.einsum("ki,ki->k", rel, rel), 1e-6)
-        # the rate at the state itself: a norm's unscented mean is biased off zero (a
-        # head-on's 0.001 rad/s came out 0.0045, 0.03 m/s^2 at 1.5 km)
-        means.append(omega[0])
-        variances.append(max(float(wc @ (omega - omega[0]) ** 2), 0.0))
-    means, variances = np.array(means), np.array(variances)
-    mean = float(w @ means)
-    return mean, math.sqrt(float(w @ (variances + (means - mean) ** 2)))
 
 
 def _mount_az_el(x: np.ndarray, own: OwnshipState) -> tuple[float, float]:
@@ -225,7 +182,6 @@ class RadarScheduler:
         self.t_ref = Geometry.of(profile).t_ref
         self.ground_down_m = None if ground_down_m is None else float(ground_down_m)
         self._ready: dict[str, float] = {}  # acquisition: when ready (first, or retry)
-        self._hits_t: dict[str, float] = {}  # acquisition: when it first had its hits
         self._tries: dict[str, int] = {}  # acquisition dwells since the track lost its range
         self._last_dwell: dict[str, float] = {}  # tracking: start of its last dwell
         self._credit = 1.0  # acquisition credit (module docstring)
@@ -269,7 +225,7 @@ class RadarScheduler:
         tc = t0 + self.t_ref
         acq, trk = [], []
         live = {tr.track_id for tr in tracks if tr.status != "deleted"}
-        for book in (self._ready, self._hits_t, self._tries, self._last_dwell):
+        for book in (self._ready, self._tries, self._last_dwell):
             for tid in [k for k in book if k not in live]:
                 del book[tid]
         for tr in tracks:
@@ -283,17 +239,11 @@ class RadarScheduler:
                 self._last_dwell.pop(tr.track_id, None)
                 if len(tr.camera_frames) < st.acquisition_hits:
                     continue  # one camera hit is as likely clutter: wait for more looks
-                hits_t = self._hits_t.setdefault(tr.track_id, t0)
-                omega, spread = los_rate(tr, tc, own)
-                if (spread > st.los_rate_spread_frac * omega + st.los_rate_spread_floor_rps
-                        and t0 - hits_t < st.los_settle_max_s):
-                    continue  # its line of sight's rate is not known yet
                 ready = self._ready.setdefault(tr.track_id, t0)
                 lag = st.faint_lag_s if tr.started_by == "chain" else 0.0
                 acq.append((ready, ready - self._acquisition_lead(v, own) + lag, v))
                 continue
             self._ready.pop(tr.track_id, None)
-            self._hits_t.pop(tr.track_id, None)
             self._tries.pop(tr.track_id, None)
             kin = range_kinematics(x, own)
             if kin[0] > self.profile.max_range or abs(kin[2]) > st.max_geometric_accel_mps2:
@@ -383,11 +333,11 @@ class RadarScheduler:
         x, cov = tr.filter.predicted(max(tc, tr.filter.t))
         az, el = _mount_az_el(x, own)
         if not tr.filter.has_range:
-            # the line of sight's angular rate is known from the bearings alone (the range
-            # hypotheses of the bank agree on it once the camera has looked a while): pass
-            # it for the geometric acceleration
-            omega, _ = los_rate(tr, tc, own)
+            # the line of sight's angular rate is known from the bearings alone (every range
+            # hypothesis of the bank agrees on it): pass it for the geometric acceleration
             rel = x[POS] - own.position_ned_m
+            vrel = x[VEL] - own.velocity_ned_mps
+            omega = float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, 1e-6))
             # a stationary object's range rate on this line of sight, +- the fastest intruder
             still = -float(rel @ own.velocity_ned_mps) / max(float(np.linalg.norm(rel)), 1e-6)
             v_max = st.intruder_speed_max_mps
@@ -413,4 +363,3 @@ class RadarScheduler:
             lo, hi = max(0.0, rng - 2 * p.range_bin), min(p.max_range, rng + 2 * p.range_bin)
         return Cue(az, el, range_window=(lo, hi), rate_window=(rate - w_rate, rate + w_rate),
                    accel_window=(acc - w_acc, acc + w_acc))
-

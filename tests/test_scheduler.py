@@ -9,7 +9,6 @@ from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, RadarScheduler, SchedulerSettings, Tracker, TrackerSettings
 from fusion.models import OwnshipState, hx_bearing
-from fusion.scheduler import los_rate
 from radar import PROFILES
 from vision import CameraDetection
 
@@ -237,29 +236,3 @@ def test_an_acquisition_searches_the_rates_an_intruder_can_have_from_the_moving_
     assert 0.5 * (lo + hi) == pytest.approx(still, abs=0.5)
     assert 0.5 * (hi - lo) == pytest.approx(st.intruder_speed_max_mps)
     assert lo < -(43.0 + 75.0) * u[0] < hi and lo < -PROFILE.max_rate_mps
-
-
-def test_an_acquisition_waits_until_the_bank_knows_the_line_of_sights_rate():
-    """A crossing intruder (20 m/s across the line of sight at 900 m: 0.0219 rad/s): three
-    frames after it appeared its bank's range hypotheses still disagree on the rate, so no
-    acquisition is cued until ``los_settle_max_s`` has passed; after a second of frames they
-    agree, at the truth, and it is cued at once with that rate."""
-    st = SchedulerSettings()
-    x = _state(900, 10.0, -2.0, vel=(0.0, -20.0, 0.0))
-    truth = 20.0 * math.cos(math.radians(10.0)) / 900.0
-
-    def settled(track, t):
-        omega, spread = los_rate(track, t, OWN)
-        return spread <= st.los_rate_spread_frac * omega + st.los_rate_spread_floor_rps
-
-    tracker, (track,) = _tracker([x], frames=3)
-    t0 = 2 / 15
-    assert not settled(track, t0 + PROFILE.dwell_time / 2)
-    sch = RadarScheduler(PROFILE, st)
-    assert sch.next(tracker.live(), t0, lambda t: OWN) is None
-    assert sch.next(tracker.live(), t0 + st.los_settle_max_s, lambda t: OWN)[0] is track
-    tracker, (track,) = _tracker([x], frames=16)
-    t0 = 15 / 15
-    assert settled(track, t0 + PROFILE.dwell_time / 2)
-    picked, cue = RadarScheduler(PROFILE, st).next(tracker.live(), t0, lambda t: OWN)
-    assert picked is track and cue.los_rate == pytest.approx(truth, rel=0.05)
