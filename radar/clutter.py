@@ -280,12 +280,10 @@ class GroundCheck:
         keep = ok.any(axis=1)
         return k[keep], r[keep], v[keep], u[keep], ok[keep]
 
-    def ground_residual(self, y: np.ndarray, range_m: float, rate_mps: float,
-                        folds: bool = True) -> float:
+    def ground_residual(self, y: np.ndarray, range_m: float, rate_mps: float) -> float:
         """``R_g``: the least residual of ``y`` (n_rx,) outside the span of a hypothesis'
-        steering vectors (:meth:`hypotheses`, every fold's or fold 0's alone); ``inf``
-        where no ground lies."""
-        *_, u, ok = self.hypotheses(range_m, rate_mps, folds)
+        steering vectors (:meth:`hypotheses`); ``inf`` where no ground lies."""
+        *_, u, ok = self.hypotheses(range_m, rate_mps)
         return span_residual(y, steering(self.profile, u), ok)
 
     def in_cone(self, range_m: float, rate_mps: float) -> bool:
