@@ -279,8 +279,8 @@ def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
     screened_out = 0
     if check is not None:
         # the cells' own accelerations: the search's, plus what the beam had removed
-        removed = vc.accel_centre if vc.accel_centre else cand.range_m * vc.los_rate**2
-        ground = check.on_ground(cand.range_m, cand.rate_mps, cand.accel_mps2 + removed)
+        ground = check.on_ground(cand.range_m, cand.rate_mps,
+                                 cand.accel_mps2 + _removed_accel(vc, cand.range_m))
         screened_out = int(ground.sum())
         cand = cand.take(~ground)
         if cand.value.size == 0:
@@ -318,6 +318,13 @@ def _estimate(cube, profile: RadarProfile, vc: ValidCue, calibration: Calibratio
     return fixes or miss(label)
 
 
+def _removed_accel(vc: ValidCue, range_m):
+    """The acceleration the dwell's beam had removed at ``range_m``
+    (:func:`radar.cued_beam.prepared_beam`): the cue's ``accel_window`` centre, else the
+    line of sight's ``rho los_rate^2``."""
+    return vc.accel_centre if vc.accel_centre else range_m * vc.los_rate**2
+
+
 def _fix(alpha: np.ndarray, stat: float, level: float, thr: float, basis, vc: ValidCue,
          profile: RadarProfile, g: Geometry, label: str) -> RangeFix:
     """The fix of a refined cell: detected when its statistic over its local level passes
@@ -328,7 +335,7 @@ def _fix(alpha: np.ndarray, stat: float, level: float, thr: float, basis, vc: Va
     h = 1e-3
     f, df = basis.values(np.array([g.t_ref, g.t_ref - h, g.t_ref + h]))
     rng = float(f[0] @ alpha)
-    accel = vc.accel_centre if vc.accel_centre else rng * vc.los_rate**2
+    accel = _removed_accel(vc, rng)
     return RangeFix(
         detected=bool(ratio > thr), range=rng, range_rate=float(df[0] @ alpha),
         t_ref=g.t_ref, snr_db=10 * math.log10(snr), range_std=range_std,
