@@ -90,7 +90,9 @@ the aliases' band the ground's aliases were reported).
 The check runs twice in a dwell (:mod:`radar.range_estimation`): on every stage-1 candidate,
 with the quick channel vectors of :func:`radar.doa.cell_channels` (:meth:`GroundCheck
 .on_ground`), so that the ground's cells leave the list before the refinement spends time on
-them, and on every detection with the exact ones (:meth:`GroundCheck.is_ground`).
+them, and on every detection with the exact ones (:meth:`GroundCheck.is_ground`). A stage-1
+cell whose channel vector is noise gets no verdict there and stays (a coarse search's cell
+can miss a point's full-dwell peak by many Doppler bins; the ground fills its locus).
 Without ``platform_velocity`` and ``height_agl_m`` there is no check (the local CFAR alone,
 CONTRACT.md 3). The platform is taken level: the cue carries no attitude, so the local
 vertical in the radar frame is the mounting's (:func:`radar.ground.down_in_radar`).
@@ -220,6 +222,14 @@ class GroundCheck:
         degrees of freedom times the noise variance (a little less where the cone's best
         direction fits some noise too)."""
         return float(scipy.stats.gamma.ppf(FIT_QUANTILE, self.profile.n_rx - 1)) * self.noise
+
+    @functools.cached_property
+    def echo_min(self) -> float:
+        """The channel vector's power ``||y||^2`` that noise alone exceeds with probability
+        ``1 - FIT_QUANTILE`` (a gamma variable of ``n_rx`` complex degrees of freedom times
+        the noise variance): under it a cell holds no echo whose direction could be
+        judged."""
+        return float(scipy.stats.gamma.ppf(FIT_QUANTILE, self.profile.n_rx)) * self.noise
 
     def hypotheses(self, range_m: float, rate_mps: float, folds: bool = True) -> tuple:
         """The ground hypotheses of a cell (module docstring): ``(fold (H,), range (H,),
@@ -430,10 +440,25 @@ class GroundCheck:
         """``(K,)`` True where a stage-1 cell is ground (the same test as :meth:`is_ground`,
         on the quick channel vectors of :func:`radar.doa.cell_channels`): the ground's cells
         leave the candidate list before the screen and refinement spend their time on them,
-        and a target beyond them is screened."""
+        and a target beyond them is screened.
+
+        A cell whose channel vector is noise (under :attr:`echo_min`) is no verdict's and
+        stays: a coarse search's cell (the grouped search's rate and acceleration steps are
+        a fraction of a fold and of a m/s^2) can lie many Doppler bins from the peak of a
+        point's full-dwell echo, the peak that the screen finds and :meth:`is_ground` then
+        judges, while the ground, spread over the Doppler it covers, fills every cell of
+        its locus. (Both hypotheses fit noise alike, so the margin called such a cell
+        ground: ground-acceptance's head-on aircraft, 29 dB at its peak, 9 noise units at
+        its grouped cell 1.6 Doppler bins and 0.9 m off, lost it and its alias one fold
+        away, 19 dB, was fused.)"""
         y = cell_channels(self.cube, self.profile, range_m, rate_mps, accel_mps2,
                           self.calibration, spectra=self.spectra)
-        return self._verdicts(y, range_m, rate_mps, accel_mps2, self.screen_margin)
+        r, v, a = np.broadcast_arrays(*(np.atleast_1d(np.asarray(z, float))
+                                        for z in (range_m, rate_mps, accel_mps2)))
+        echo = np.einsum("kr,kr->k", y.conj(), y).real > self.echo_min
+        out = np.zeros(r.size, bool)
+        out[echo] = self._verdicts(y[echo], r[echo], v[echo], a[echo], self.screen_margin)
+        return out
 
     def is_ground(self, fix) -> bool:
         """True when the cell's own ground lies in the cue's cone (:meth:`in_cone`) or the

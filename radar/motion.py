@@ -60,6 +60,14 @@ class MotionBasis:
             return f, df
         raise ValueError(f"unknown motion basis kind {self.kind!r}")
 
+    def state(self, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(range, rate, acceleration)`` at ``t_ref`` of parameter vectors ``alpha``
+        (..., M+1); the acceleration by a central difference of the rate (1 ms)."""
+        h = 1e-3
+        f, df = self.values(np.array([self.t_ref, self.t_ref - h, self.t_ref + h]))
+        alpha = np.asarray(alpha, float)
+        return alpha @ f[0], alpha @ df[0], alpha @ (df[2] - df[1]) / (2 * h)
+
     def gram(self, f0: float, n: int = 2048) -> np.ndarray:
         """Gram matrix ``N_kl = <nu_k nu_l>`` over the dwell (eq. 15), ``nu = 4 pi f0 f / c``."""
         t = (np.arange(n) + 0.5) * self.duration / n

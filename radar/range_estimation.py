@@ -71,7 +71,7 @@ from radar.plan import plan_dwell, searches
 from radar.profile import RadarProfile
 from radar.screen import TargetSearch
 from radar.settings import RangeSettings
-from radar.threshold import GUARD_CELLS, cfar_threshold, independent_cells
+from radar.threshold import GUARD_CELLS, cfar_threshold, fold_alias, independent_cells
 from radar.types import Calibration, Cue, RangeFix, ValidCue
 
 #: how many times more stage-1 cells a dwell with the ground's locus keeps (:mod:`radar.clutter`)
@@ -141,7 +141,8 @@ def _without_fold_residues(fixes: list[RangeFix], profile: RadarProfile) -> list
     whole number of Doppler folds from its rate (:func:`_fold_residue`): what the
     subtraction of a strong echo leaves at its aliases (seen 15-35 dB over the noise behind
     a 35 dB target at 260-330 m). A second target there would have to match the first's
-    range within the guard cells and its rate, modulo the span, within a few Doppler bins."""
+    range within the guard cells and its rate, modulo the span, within an alias' Doppler
+    width (:func:`radar.threshold.fold_alias`)."""
     kept: list[RangeFix] = []
     for fix in fixes:
         if not any(_fold_residue(fix, other, profile) for other in kept):
@@ -150,16 +151,10 @@ def _without_fold_residues(fixes: list[RangeFix], profile: RadarProfile) -> list
 
 
 def _fold_residue(a: RangeFix, b: RangeFix, profile: RadarProfile) -> bool:
-    """``a`` lies a whole number ``k != 0`` of folds from ``b``'s rate (within the guard
-    Doppler bins plus the larger acceleration's rate change over half the dwell) and at its
-    range (the guard cells plus the folds' range-Doppler coupling, 000 eq. 1)."""
-    g = GUARD_CELLS + 1
-    drift = max(abs(a.accel), abs(b.accel)) * profile.dwell_time / 2
-    span, coupling = profile.rate_span, profile.f0 / profile.chirp_slope
-    dv = a.range_rate - b.range_rate
-    k = round(dv / span)
-    return k != 0 and abs(dv - k * span) < g * profile.doppler_bin + drift and (
-        abs(a.range - b.range) < g * profile.range_bin + abs(k) * span * coupling)
+    """``a`` lies a whole number ``k != 0`` of folds from ``b`` at its range
+    (:func:`radar.threshold.fold_alias`)."""
+    return bool(fold_alias((a.range, a.range_rate, a.accel), (b.range, b.range_rate, b.accel),
+                           profile))
 
 
 def _checked(cube, profile, cue, method, settings) -> tuple[RangeSettings, ValidCue]:
@@ -332,13 +327,9 @@ def _fix(alpha: np.ndarray, stat: float, level: float, thr: float, basis, vc: Va
     ratio = stat / level
     snr = max(ratio - 1.0, 1e-3)
     range_std, rate_std = tone_crlb(profile, snr)
-    h = 1e-3
-    f, df = basis.values(np.array([g.t_ref, g.t_ref - h, g.t_ref + h]))
-    rng = float(f[0] @ alpha)
-    accel = _removed_accel(vc, rng)
+    rng, rate, accel = (float(z) for z in basis.state(alpha))
     return RangeFix(
-        detected=bool(ratio > thr), range=rng, range_rate=float(df[0] @ alpha),
+        detected=bool(ratio > thr), range=rng, range_rate=rate,
         t_ref=g.t_ref, snr_db=10 * math.log10(snr), range_std=range_std,
-        range_rate_std=rate_std, method=label,
-        accel=accel + float((df[2] - df[1]) @ alpha / (2 * h)),
+        range_rate_std=rate_std, method=label, accel=_removed_accel(vc, rng) + accel,
         threshold_db=10 * math.log10(thr))

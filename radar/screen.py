@@ -16,7 +16,7 @@ from radar.motion import MotionBasis
 from radar.parallel import blocks, parallel_map
 from radar.profile import SPEED_OF_LIGHT, RadarProfile
 from radar.settings import RangeSettings
-from radar.threshold import GUARD_CELLS, LEVEL_FLOOR, local_level, reference_offsets
+from radar.threshold import GUARD_CELLS, LEVEL_FLOOR, fold_alias, local_level, reference_offsets
 
 
 @dataclass(frozen=True)
@@ -275,7 +275,17 @@ class TargetSearch:
         # the target within that spread)
         stat = self.mf.statistic(best)
         level = np.maximum([self.level(a, self._quick) for a in best], LEVEL_FLOOR)
-        alpha, stat = self.mf.refine(best[int(np.argmax(stat / level))])
+        i = int(np.argmax(stat / level))
+        # the echo, not its alias: of the winner's Doppler folds among the ranked cells, the
+        # one of the largest statistic (an alias loses by its migration's mismatch, yet can
+        # stand further over its level than the echo, whose own range and Doppler sidelobes
+        # fill its reference cells: ground-acceptance's aircraft at 262 m, 41 dB over the
+        # noise and 20 over its level, lost to its alias a fold away, 36 and 1.4)
+        state = self.basis.state(best)
+        folds = np.flatnonzero(fold_alias(tuple(z[i] for z in state), state, self.profile))
+        if folds.size and stat[folds].max() > stat[i]:
+            i = int(folds[np.argmax(stat[folds])])
+        alpha, stat = self.mf.refine(best[i])
         if self._excluded(alpha[None])[0]:
             return None
         return alpha, stat, self.level(alpha)

@@ -64,6 +64,27 @@ GUARD_CELLS, REF_CELLS, REF_RANK = 2, 64, 0.75
 LEVEL_FLOOR = 1.25
 
 
+def fold_alias(a, b, profile: RadarProfile) -> np.ndarray:
+    """Whether cells ``a`` lie a whole number ``k != 0`` of Doppler folds from cells ``b``:
+    each a ``(range_m, rate_mps, accel_mps2)`` triple of arrays (broadcast). In range within
+    the guard cells plus the folds' range-Doppler coupling (000 eq. 1); in rate within the
+    guard cells of the alias' Doppler width plus the larger acceleration's rate change over
+    half the dwell (a fitted acceleration absorbs part of an alias's migration). The alias
+    migrates ``|k| rate_span T`` against its hypothesis, so it dwells in a range bin for
+    ``range_bin / (|k| rate_span)`` of the dwell, and its Doppler peak is that much wider
+    than a bin, and can lie that much off the exact fold (daa24: 5.3 bins a fold; an alias
+    of a 40 dB echo peaked 6.5 bins off)."""
+    (ra, va, aa), (rb, vb, ab) = ((np.asarray(z, float) for z in c) for c in (a, b))
+    g = GUARD_CELLS + 1
+    drift = np.maximum(np.abs(aa), np.abs(ab)) * profile.dwell_time / 2
+    span, coupling = profile.rate_span, profile.f0 / profile.chirp_slope
+    dv = va - vb
+    k = np.rint(dv / span)
+    width = np.maximum(1.0, np.abs(k) * span * profile.dwell_time / profile.range_bin)
+    return (k != 0) & (np.abs(dv - k * span) < g * width * profile.doppler_bin + drift) & (
+        np.abs(ra - rb) < g * profile.range_bin + np.abs(k) * span * coupling)
+
+
 def reference_offsets(profile: RadarProfile, order: int) -> np.ndarray:
     """Parameter offsets ``(4 REF_CELLS, order + 1)`` of the reference cells about a
     detection: range bins and Doppler bins beyond the guard, either side (the constant and

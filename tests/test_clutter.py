@@ -353,3 +353,50 @@ def test_one_source_near_the_cue_fits_within_fit_max_as_often_as_its_quantile():
     far = sum(target_residual(10.0 * off + _noise(rng, p.n_rx), check.a_cue) > check.fit_max
               for _ in range(200))
     assert far > 150
+
+
+def test_a_stage_1_cell_off_a_points_peak_gets_no_verdict():
+    """A coarse search's cell can lie Doppler bins from a point's full-dwell peak (the grouped
+    search's rate step is a fraction of a fold: 8 Doppler bins on daa24 at a quarter of it),
+    where the point's echo is gone: its channel vector is noise, which both hypotheses fit
+    alike, so the margin alone called it ground and the point was lost before the screen
+    could find its peak (ground-acceptance's head-on aircraft). Such a cell is kept
+    (:attr:`GroundCheck.echo_min`); the peak is a target; on noise alone a cell is ground
+    no more often than noise passes ``echo_min``."""
+    p = LONG
+    rng = np.random.default_rng(8)
+    t_ref = Geometry.of(p).t_ref
+    cue = Cue(0.0, math.radians(-3.0), platform_velocity=tuple(V), height_agl_m=H)
+    r0, v0 = 450.0, -40.0
+    amp = amplitude_for_snr(25.0 - coherent_gain_db(p), phase_rad=2 * math.pi * rng.random())
+    point = Target(lambda t: r0 + v0 * (np.asarray(t) - t_ref), cue.validated(p).u, amp)
+    check = GroundCheck.of(CubeSynthesizer(p).synthesize([point], seed=8), p,
+                           cue.validated(p), None)
+    off = (r0, v0 + 2 * p.doppler_bin)  # a null of the point's Doppler response
+    y, _ = channel_amplitudes(check.cube, p, *off, 0.0, None)
+    assert np.vdot(y, y).real < check.echo_min
+    assert check._verdicts(y[None], *off, 0.0, check.screen_margin)[0]  # why: the margin
+    assert not check.on_ground(np.array([off[0], r0]), np.array([off[1], v0]),
+                               np.zeros(2)).any()
+    # noise alone: cells on the ground's locus at 300-500 m
+    empty = GroundCheck.of(CubeSynthesizer(p).synthesize([], seed=9), p, cue.validated(p),
+                           None)
+    r = rng.uniform(300.0, 500.0, 400)
+    v = ground_rate(ground_directions(r, H, rng.uniform(-0.5, 0.5, r.size), DOWN), V)
+    assert empty.on_ground(r, v, np.zeros(r.size)).sum() <= 3 * r.size * (
+        1 - clutter.FIT_QUANTILE) + 3
+
+
+def test_noise_passes_echo_min_as_often_as_its_quantile():
+    """Monte Carlo of :attr:`GroundCheck.echo_min`: unit noise channel vectors pass it in
+    ``1 - FIT_QUANTILE`` of draws, within three binomial standard deviations."""
+    p = PROFILES["daa24"]
+    check = GroundCheck.of(np.zeros((p.n_rx, 1, 1), np.complex64), p,
+                           cc.clutter_cue().validated(p), None)
+    check.__dict__["noise"] = 1.0
+    rng = np.random.default_rng(12)
+    n = 200_000
+    y = _noise(rng, (n, p.n_rx))
+    over = int((np.sum(np.abs(y) ** 2, axis=1) > check.echo_min).sum())
+    q = 1 - clutter.FIT_QUANTILE
+    assert abs(over - n * q) <= 3 * math.sqrt(n * q * (1 - q))

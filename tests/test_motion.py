@@ -104,3 +104,21 @@ def test_pca_component_count():
     assert pca_components(1.0, 76e9, 1e-12) == 0
     counts = [pca_components(1.0, 76e9, q) for q in (1e-6, 1e-4, 1e-2, 1.0)]
     assert counts == sorted(counts) and counts[-1] > counts[0]
+
+
+def test_state_reads_range_rate_and_acceleration_at_t_ref():
+    """Closed forms: the polynomial basis' ``(r, v, a / 2)`` is ``(r, v, a)``; the PCA
+    basis' state is its trajectory's value, slope and curvature at ``t_ref`` (a fine
+    difference of :meth:`MotionBasis.values`)."""
+    poly = MotionBasis("poly", 2, 0.5, 1.0)
+    r, v, a = poly.state(np.array([[300.0, -40.0, 0.75], [10.0, 2.0, 0.0]]))
+    assert np.allclose(r, [300.0, 10.0]) and np.allclose(v, [-40.0, 2.0])
+    assert np.allclose(a, [1.5, 0.0], atol=1e-9)
+    pca = MotionBasis("pca-ncv", 3, 0.5, 1.0)
+    alpha = np.array([120.0, -7.0, 0.02, -0.01])
+    h = 1e-4
+    f, _ = pca.values(np.array([0.5 - h, 0.5, 0.5 + h]))
+    x = f @ alpha
+    r, v, a = pca.state(alpha)
+    assert math.isclose(r, x[1]) and math.isclose(v, (x[2] - x[0]) / (2 * h), rel_tol=1e-6)
+    assert math.isclose(a, (x[2] - 2 * x[1] + x[0]) / h**2, rel_tol=1e-4, abs_tol=1e-6)

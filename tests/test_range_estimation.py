@@ -292,6 +292,11 @@ def test_fold_residues_of_a_strong_echo_leave_the_list():
     strong = fix(333.0, -69.4, 35.0)
     ghosts = [fix(333.0 - k * span * coupling, -69.4 + k * span, 35.0 - 5 * abs(k))
               for k in (-2, -1, 1, 3)]
-    others = [fix(333.0, -69.4 + 0.5 * span, 20.0), fix(360.0, -69.4 + span, 20.0)]
+    # an alias peaks off the exact fold within its Doppler width (its migration's
+    # mismatch: 1024 chirps, 6.4 m a fold, 5.3 Doppler bins; 3 guard widths)
+    width = span * p.dwell_time / p.range_bin * p.doppler_bin
+    ghosts.append(fix(333.0 - span * coupling, -69.4 + span + 2.5 * width, 28.0))
+    others = [fix(333.0, -69.4 + 0.5 * span, 20.0), fix(360.0, -69.4 + span, 20.0),
+              fix(333.0 - span * coupling, -69.4 + span + 3.5 * width, 20.0)]
     kept = _without_fold_residues([strong, *ghosts, *others], p)
     assert kept == [strong, *others]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from radar_fixtures import MID24, SMALL77
 
-from radar import Cue, RangeSettings, estimate_range, estimate_ranges
+from radar import PROFILES, Cue, RangeSettings, estimate_range, estimate_ranges
 from radar.dwell import Geometry, beam_noise_floor, noise_floor
 from radar.ml import ChirpModel, ChirpSpectra, MatchedFilter
 from radar.motion import MotionBasis
@@ -126,3 +126,32 @@ def test_a_target_is_found_in_clutter():
         fix = estimate_range(cube, MID24, BETWEEN_FOLDS)
         good += fix.detected and abs(fix.range - r0) < 1.0
     assert good >= 5
+
+
+def test_the_search_takes_the_echo_not_its_fold_alias(monkeypatch):
+    """A strong echo's own range and Doppler sidelobes fill its reference cells, so its
+    alias a fold away (weaker by its migration's mismatch, over a clean background) can
+    stand further over its level (ground-acceptance's aircraft at 262 m: 41 dB over the
+    noise and 20 over its level, its alias 36 and 1.4). Here the level about the echo is
+    raised to 20 (standing for those sidelobes): by statistic over level the alias wins
+    (the rule switched off), and the search takes the larger statistic of the winner's
+    folds instead: the echo."""
+    from radar import screen
+
+    p = PROFILES["daa24"].with_(samples_per_chirp=500, sample_rate=0.5e6, name="long24")
+    r0, v0 = 300.0, -40.0
+    cube = CubeSynthesizer(p).synthesize([_target(p, r0, v0, 40.0)], seed=4)
+    cue = Cue(0.0, 0.0, rate_window=(v0 - 10.0, v0 + 10.0), accel_max=0.0)
+    real = screen.TargetSearch.level
+
+    def raised(self, alpha, offsets=None):
+        near = abs(alpha[0] - r0) < 2 * p.range_bin and abs(alpha[1] - v0) < 0.1
+        return 20.0 if near else real(self, alpha, offsets)
+
+    monkeypatch.setattr(screen.TargetSearch, "level", raised)
+    fix = estimate_ranges(cube, p, cue)[0]
+    assert abs(fix.range - r0) < 0.5 and abs(fix.range_rate - v0) < 0.05
+    monkeypatch.setattr(screen, "fold_alias", lambda a, b, profile: np.zeros(len(b[0]), bool))
+    alias = estimate_ranges(cube, p, cue)[0]
+    folds = (alias.range_rate - v0) / p.rate_span
+    assert round(folds) != 0 and abs(folds - round(folds)) < 0.01
