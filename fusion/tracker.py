@@ -24,7 +24,10 @@ unproven range: two bearing-only tracks a few degrees apart both take such a fix
 ranges unknown, the DoA's error as large as their separation), and the one its DoA falls
 nearer may not be its origin. Until a dwell cued at the track itself brings it a fix, that
 range does not confirm it, and the first of its own dwells that searched a window holding
-that range and brings it nothing takes the range away again, the dwell's detections then
+that range and brings it nothing, or brings it only an echo whose DoA falls nearer another
+track that fits it (the lender's echo seen again, its DoA no better than at the loan, the
+wide beam holding both: enc-1-0035's two aircraft 5 deg apart in elevation, daa24's DoA
+error 3.5 deg there), takes the range away again, the dwell's detections then
 offered afresh (to the bank it is again; an acquisition that searched every range and
 returned a brighter neighbour refutes nothing): a wrong range is undone by the track's own
 next look instead of confirming the track where it is not and making it take its
@@ -483,11 +486,11 @@ class Tracker:
         meas = [RadarMeasurement.of(f, d, st.range_floor_m, st.rate_floor_mps, st.doa_floor)
                 for f, d in res.detections]
         live = self.live()
-        pairs, doa_fits = self._associate_radar(live, meas, res, cued)
+        pairs, doa_fits, angle = self._associate_radar(live, meas, res, cued)
         if (cued is not None and cued.range_unproven and self._searched_its_range(cued, res)
-                and all(live[i] is not cued for i, _ in pairs)):
+                and not self._own_echo(cued, live, pairs, doa_fits, angle)):
             self._drop_range(cued, res.t_s, res.own)  # its own look refuted it
-            pairs, doa_fits = self._associate_radar(live, meas, res, cued)
+            pairs, doa_fits, angle = self._associate_radar(live, meas, res, cued)
         for i, j in pairs:
             self._fuse_radar(live[i], meas[j], res, cued=live[i] is cued)
         taken = {j for _, j in pairs}
@@ -511,15 +514,25 @@ class Tracker:
         lo, hi = res.range_window
         return lo <= float(np.linalg.norm(x[:3] - res.own.position_ned_m)) <= hi
 
+    @staticmethod
+    def _own_echo(tr: Track, live, pairs, doa_fits: np.ndarray, angle: np.ndarray) -> bool:
+        """A detection of the dwell joined ``tr`` and its DoA falls nearer ``tr`` than any
+        other track it fits (module docstring: what proves a borrowed range)."""
+        for i, j in pairs:
+            if live[i] is tr:
+                return not np.any((angle[:, j] < angle[i, j]) & doa_fits[:, j])
+        return False
+
     def _associate_radar(self, live, meas, res: RadarResult, cued):
-        """The ``(track, detection)`` pairs of a dwell and which DoA fits which track."""
+        """The ``(track, detection)`` pairs of a dwell, which DoA fits which track, and the
+        angles between the DoAs and the tracks' bearings (:func:`association.radar_costs`)."""
         st = self.settings
         cost, doa_fits, angle = association.radar_costs(live, meas, res.own, res.t_s, cued,
                                                         st.doa_gate_chi2, st.radar_gate_chi2,
                                                         st.bank_gate_chi2, st.cross_sensor_cov,
                                                         st.bank_gate_range_frac)
         return association.drop_outliers(association.assign(cost), cost, doa_fits,
-                                         angle), doa_fits
+                                         angle), doa_fits, angle
 
     def _fuse_radar(self, tr: Track, m: RadarMeasurement, res: RadarResult,
                     cued: bool) -> None:

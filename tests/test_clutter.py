@@ -168,13 +168,14 @@ def test_settings_are_validated(field, value):
 
 def test_quick_clutter_cubes_lose_most_of_their_false_targets():
     """End to end on the quick profile's clutter-only cubes: without the platform's motion
-    the local CFAR reports 9-12 ground cells per dwell; with it none in seeds 0-2, and the
-    candidates and cells taken for ground are counted in ``method``."""
+    the local CFAR reports 7-10 ground cells per dwell (a cell's Doppler-fold aliases count
+    once); with it none in seeds 0-2, and the candidates and cells taken for ground are
+    counted in ``method``."""
     for seed in range(3):
         case = cc.clutter_only(seed, QUICK, COARSE)
         bare = estimate_ranges(case.cube, QUICK, replace(case.cue, platform_velocity=None,
                                                         height_agl_m=None))
-        assert len(bare) >= 8
+        assert len(bare) >= 7
         fix = estimate_range(case.cube, QUICK, case.cue)
         assert not fix.detected and "candidates" in fix.method and "cells rejected" in fix.method
 

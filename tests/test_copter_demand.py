@@ -239,7 +239,8 @@ def test_live_pitched_copter_reports_the_intruders(flights):
 @pytest.mark.slow
 def test_stabilised_mount_on_the_signal_level_radar():
     """The same flight on raw cubes: every intruder confirmed, radar-ranged and reportable
-    (the ADSB_VEHICLE rule), one track each."""
+    (the ADSB_VEHICLE rule), one track each. A report is of the intruder nearest it, within
+    ``NEAR_M`` (at 26 s the VTOL's track, 2 m from it, is 143 m from the drone)."""
     from daa.config import MavlinkConfig
 
     run = ScenarioRun(COPTER, RunSettings(radar_model="signal"))
@@ -248,7 +249,9 @@ def test_stabilised_mount_on_the_signal_level_radar():
     ids = {x: set() for x in INTRUDERS}
     for s in log.states:
         if reportable(s, MavlinkConfig()):
-            for xid, p in truth[s.t].items():
-                if np.linalg.norm(s.position_ned_m - p) <= NEAR_M:
-                    ids[xid].add(s.track_id)
+            miss = {xid: float(np.linalg.norm(s.position_ned_m - p))
+                    for xid, p in truth[s.t].items()}
+            xid = min(miss, key=miss.get)
+            if miss[xid] <= NEAR_M:
+                ids[xid].add(s.track_id)
     assert all(len(v) == 1 for v in ids.values()), ids

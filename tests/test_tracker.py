@@ -206,9 +206,9 @@ def _fix_of(x, dr=0.0, dv=0.0, std=0.3):
                            range_rate_std=0.05)
 
 
-def _doa_at(x, daz=0.0, sigma=0.01):
+def _doa_at(x, daz=0.0, sigma=0.01, d_el=0.0):
     az, el = hx_bearing(x, OWN)
-    return SimpleNamespace(az=az + daz, el=el, cov=np.eye(2) * sigma**2)
+    return SimpleNamespace(az=az + daz, el=el + d_el, cov=np.eye(2) * sigma**2)
 
 
 MISS = SimpleNamespace(detected=False, range=math.nan, range_rate=math.nan, range_std=math.inf,
@@ -555,6 +555,40 @@ def test_a_range_borrowed_from_another_tracks_dwell_is_proven_by_the_tracks_own(
             assert b.status == "confirmed" and not b.range_unproven
         else:
             assert abs(rng_b - float(np.linalg.norm(x_b[:3]))) > 500.0
+
+
+def test_a_borrowed_range_is_not_proven_by_the_lenders_echo():
+    """enc-1-0035: two bearing-only tracks 5 deg apart in elevation; A's dwell returns A's
+    range with a DoA nearer B, so B borrows it. B's own dwell, cued at that range, finds A
+    again (the wide beam holds both), its DoA now nearer A: that is A's echo, not B's, so
+    it proves nothing; B's range goes and the fix goes to A. (Before, B's range was
+    "proven" by it, and B was confirmed at A's range.)"""
+    xa = np.array([2300.0, 0.0, 0.0, -80.0, 0.0, 0.0])
+    xb = np.array([2600.0, 0.0, -2600.0 * math.tan(math.radians(5.0)), -75.0, 0.0, 0.0])
+    tr = Tracker(TrackerSettings())
+    for k in range(12):
+        t = k / 15
+        tr.process_camera(t, [det(states(xa, t), t), det(states(xb, t), t)], OWN)
+    a, b = sorted(tr.live(), key=lambda track: abs(hx_bearing(track.filter.x, OWN)[1]))
+    t = 11 / 15
+    x_a = states(xa, t)
+    # A's range, its DoA 3.5 deg off A toward B (1.5 deg off B)
+    tr.process_radar(RadarResult(a.track_id, t, OWN, _fix_of(x_a),
+                                 _doa_at(x_a, d_el=math.radians(3.5), sigma=math.radians(3.0))))
+    assert b.filter.has_range and b.range_unproven and not a.filter.has_range
+    t2 = t + 1.0
+    for k in range(1, 16):
+        tc = t + k / 15
+        tr.process_camera(tc, [det(states(xa, tc), tc), det(states(xb, tc), tc)], OWN)
+    x_a = states(xa, t2)
+    r_b = float(np.linalg.norm(b.filter.predicted(t2)[0][:3]))
+    # B's own dwell at its borrowed range returns A, the DoA 0.5 deg off A
+    tr.process_radar(RadarResult(b.track_id, t2, OWN, _fix_of(x_a),
+                                 _doa_at(x_a, d_el=math.radians(0.5), sigma=math.radians(3.0)),
+                                 range_window=(r_b - 100.0, r_b + 100.0)))
+    assert not b.filter.has_range and b.status == "tentative"
+    assert a.filter.has_range
+    assert abs(float(np.linalg.norm(a.filter.x[:3])) - float(np.linalg.norm(x_a[:3]))) < 20.0
 
 
 def test_a_bank_holds_the_ranges_bearings_cannot_exclude():
