@@ -215,14 +215,17 @@ MISS = SimpleNamespace(detected=False, range=math.nan, range_rate=math.nan, rang
                        range_rate_std=math.inf)
 
 
-def _two_banks(x_far, x_near, frames=12):
-    tr = Tracker()
+def _two_banks(x_first, x_second, frames=12, settings=None, axis=0):
+    """Two bearing-only tracks after ``frames`` camera frames: ``(tracker, the one nearer
+    zero in az (``axis`` 0) or el (1), the other, the last frame's time)``."""
+    tr = Tracker(settings or TrackerSettings())
     for k in range(frames):
         t = k / 15
-        tr.process_camera(t, [det(states(x_far, t), t), det(states(x_near, t), t)], OWN)
+        tr.process_camera(t, [det(states(x_first, t), t), det(states(x_second, t), t)], OWN)
     t = (frames - 1) / 15
-    far, near = sorted(tr.live(), key=lambda track: abs(hx_bearing(track.filter.x, OWN)[0]))
-    return tr, far, near, t
+    first, second = sorted(tr.live(),
+                           key=lambda track: abs(hx_bearing(track.filter.x, OWN)[axis]))
+    return tr, first, second, t
 
 
 FAR = np.array([1600.0, 0.0, -10.0, -35.0, 0.0, 0.0])  # az 0
@@ -525,12 +528,7 @@ def test_a_range_borrowed_from_another_tracks_dwell_is_proven_by_the_tracks_own(
     xa = np.array([1400.0, 0.0, 0.0, -50.0, 0.0, 0.0])  # az 0
     xb = np.array([2300.0, 2300.0 * math.tan(math.radians(2.4)), 0.0, -75.0, 0.0, 0.0])
     for prove in (True, False):
-        tr = Tracker(TrackerSettings(prove_borrowed_ranges=prove))
-        for k in range(12):
-            t = k / 15
-            tr.process_camera(t, [det(states(xa, t), t), det(states(xb, t), t)], OWN)
-        a, b = sorted(tr.live(), key=lambda track: abs(hx_bearing(track.filter.x, OWN)[0]))
-        t = 11 / 15
+        tr, a, b, t = _two_banks(xa, xb, settings=TrackerSettings(prove_borrowed_ranges=prove))
         x_a = states(xa, t)
         # A's range, its DoA 1.8 deg off A and 0.6 deg off B
         tr.process_radar(RadarResult(a.track_id, t, OWN, _fix_of(x_a),
@@ -565,12 +563,7 @@ def test_a_borrowed_range_is_not_proven_by_the_lenders_echo():
     "proven" by it, and B was confirmed at A's range.)"""
     xa = np.array([2300.0, 0.0, 0.0, -80.0, 0.0, 0.0])
     xb = np.array([2600.0, 0.0, -2600.0 * math.tan(math.radians(5.0)), -75.0, 0.0, 0.0])
-    tr = Tracker(TrackerSettings())
-    for k in range(12):
-        t = k / 15
-        tr.process_camera(t, [det(states(xa, t), t), det(states(xb, t), t)], OWN)
-    a, b = sorted(tr.live(), key=lambda track: abs(hx_bearing(track.filter.x, OWN)[1]))
-    t = 11 / 15
+    tr, a, b, t = _two_banks(xa, xb, axis=1)
     x_a = states(xa, t)
     # A's range, its DoA 3.5 deg off A toward B (1.5 deg off B)
     tr.process_radar(RadarResult(a.track_id, t, OWN, _fix_of(x_a),
