@@ -442,7 +442,7 @@ class GroundCheck:
         leave the candidate list before the screen and refinement spend their time on them,
         and a target beyond them is screened.
 
-        A cell whose channel vector is noise (under :attr:`echo_min`) is no verdict's and
+        A cell whose channel vector is noise (under :attr:`echo_min`) gets no verdict and
         stays: a coarse search's cell (the grouped search's rate and acceleration steps are
         a fraction of a fold and of a m/s^2) can lie many Doppler bins from the peak of a
         point's full-dwell echo, the peak that the screen finds and :meth:`is_ground` then
