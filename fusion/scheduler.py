@@ -91,6 +91,13 @@ from radar.dwell import Geometry
 _MIN_RANGE_M = 1e-3
 
 
+def _los_rate(x: np.ndarray, own: OwnshipState) -> float:
+    """The line of sight's angular rate (rad/s) to state ``x``: ``|rel x v_rel| / |rel|^2``."""
+    rel = x[POS] - own.position_ned_m
+    vrel = x[VEL] - own.velocity_ned_mps
+    return float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, _MIN_RANGE_M))
+
+
 @dataclass(frozen=True)
 class SchedulerSettings:
     """Tuning of :class:`RadarScheduler` (module docstring); units in the names."""
@@ -204,9 +211,7 @@ class RadarScheduler:
 
     # ---- the queues ------------------------------------------------------------------
     def _acquisition_lead(self, v: _View, own: OwnshipState) -> float:
-        rel = v.x[POS] - own.position_ned_m
-        vrel = v.x[VEL] - own.velocity_ned_mps
-        omega = float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, _MIN_RANGE_M))
+        omega = _los_rate(v.x, own)
         return self.settings.threat_lead_s / (1.0 + omega / self.settings.collision_los_rate_rps)
 
     def _revisit_s(self, v: _View, kin: np.ndarray) -> float:
@@ -336,8 +341,7 @@ class RadarScheduler:
             # the line of sight's angular rate is known from the bearings alone (every range
             # hypothesis of the bank agrees on it): pass it for the geometric acceleration
             rel = x[POS] - own.position_ned_m
-            vrel = x[VEL] - own.velocity_ned_mps
-            omega = float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, 1e-6))
+            omega = _los_rate(x, own)
             # a stationary object's range rate on this line of sight, +- the fastest intruder
             still = -float(rel @ own.velocity_ned_mps) / max(float(np.linalg.norm(rel)), 1e-6)
             v_max = st.intruder_speed_max_mps
