@@ -128,10 +128,9 @@ def predict(flt: TrackFilter, model: MeasurementModel, own: OwnshipState, t: flo
     """The track's prediction at ``t`` through ``model``; ``components``: a bank by its
     components (for range), otherwise by its moments (bearings: every component agrees)."""
     if components and isinstance(flt.state, RangeBank):
-        bank = flt.state
-        xs, ps = bank.imm.predicted(t - flt.t) if t != flt.t else (bank.imm.x, bank.imm.P)
+        w, xs, ps = flt.components(t)
         z, s = predicted_measurement(xs, ps, model, own)
-        return Prediction(model, z, s, np.log(np.maximum(bank.weights, 1e-300)))
+        return Prediction(model, z, s, np.log(np.maximum(w, 1e-300)))
     x, p = flt.predicted(t)
     z, s = predicted_measurement(x, p, model, own)
     return Prediction(model, z, s)

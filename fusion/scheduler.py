@@ -56,8 +56,17 @@ a close pass) is not dwelt on (the radar's cost of such cues is measured in
 docs/fusion.md). A beam-sharing target is handled twice: the cue puts nulls on the other
 tracks' bearings (the radar ignores those within a beamwidth), and an acquisition whose
 beam holds a ranged track within ``shared_beam_rad`` searches the range window beside it
-(farther on tries 1-2, nearer on tries 3-4, and so on, ``exclusion_m`` clear of it), so a
-bright neighbour cannot win every acquisition of a faint one. An acquisition cue asks for
+(short of it or beyond it, ``exclusion_m`` clear of it), so a bright neighbour cannot win
+every acquisition of a faint one. The side is where the track's range bank puts more of its
+probability (:func:`range_mass`; the tracker re-weights a bank by the radar's chance of
+having missed a target in a window searched in vain, so a side searched without result
+loses weight, the classic rule of optimal search: look where the probability of detecting
+is largest), but never one side more than ``max_same_side`` tries running, so both are
+searched whatever the bank says. (It alternated in pairs, farther first: ground-acceptance
+seed 17's head-on, missed once beyond a drone at 600 m by a Swerling fade, then had two
+dwells spent short of the drone, where its bank held 3 % of its probability, and was
+confirmed at 10.0 s.) The line of sight rate an acquisition cue carries is tested for
+significance against its uncertainty first (:func:`cued_los_rate`). An acquisition cue asks for
 no acceleration search (the cheap, sensitive search for a steady target) on odd tries and
 for ``|accel| <= acquisition_accel_mps2`` on even ones: a target manoeuvring along the
 line of sight (0.8 m/s^2 puts 16 rad of quadratic phase on a daa24 dwell) is missed by the
@@ -98,6 +107,63 @@ def _los_rate(x: np.ndarray, own: OwnshipState) -> float:
     return float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, _MIN_RANGE_M))
 
 
+def _skew(a: np.ndarray) -> np.ndarray:
+    """``(..., 3, 3)`` matrices ``[a]x`` with ``[a]x b = a x b``."""
+    z = np.zeros(a.shape[:-1])
+    x, y, w = a[..., 0], a[..., 1], a[..., 2]
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1),
+                     np.stack([-y, x, z], -1)], -2)
+
+
+def cued_los_rate(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray, own: OwnshipState,
+                  sigma_k: float) -> float:
+    """The line of sight rate (rad/s) an acquisition cue carries, from a track's mixture
+    (``weights`` (n,), states ``xs`` (n, 9), covariances ``ps`` (n, 9, 9), NED).
+
+    The radar removes ``rho w^2`` range bin by range bin (:class:`radar.Cue`), so the cue
+    needs the square of the angular rate vector ``w = rel x v_rel / |rel|^2``. Bearing
+    noise always adds rate: for an estimate ``w_hat`` with covariance ``S_w``,
+    ``E|w_hat|^2 = |w|^2 + tr S_w``. A track a few frames old cannot tell its rate from
+    zero (ground-acceptance seed 17: 35 +- 23 mrad/s from 0.13 s of bearings, for a true
+    0.7; the 1.4 m/s^2 the beam then removed at 1.2 km swept a ground ridge's alias into a
+    target), and a daa24 dwell tolerates about ``lambda / T^2`` = 0.012 m/s^2 of
+    acceleration error. So the rate is a test, then an estimate (derived here; the papers
+    cue with a known rate):
+
+    * a rate that is not significant, ``|w_bar|^2 <= sigma_k^2 tr S_w``, is cued as zero
+      (for a true zero rate and an isotropic ``S_w``, ``|w_hat|^2 / (tr S_w / 2)`` is
+      chi-square with 2 degrees of freedom: ``sigma_k`` 2 passes ``exp(-4)`` = 1.8 % of
+      them). The intruders that matter most, on collision courses, hold their bearing.
+    * a significant one by the unbiased ``sqrt(|w_bar|^2 - tr S_w)``.
+
+    ``S_w`` is the mixture's: each component's ``J P J^T`` (first-order propagation through
+    ``w``'s Jacobian ``J``) plus the spread of the components' rates."""
+    rel = xs[:, POS] - own.position_ned_m
+    vrel = xs[:, VEL] - own.velocity_ned_mps
+    rho2 = np.maximum(np.einsum("ni,ni->n", rel, rel), _MIN_RANGE_M)
+    w = np.cross(rel, vrel) / rho2[:, None]
+    jac = np.zeros((len(xs), 3, xs.shape[-1]))
+    jac[:, :, POS] = (-_skew(vrel) - 2 * w[:, :, None] * rel[:, None, :]) / rho2[:, None, None]
+    jac[:, :, VEL] = _skew(rel) / rho2[:, None, None]
+    pw = np.asarray(weights, dtype=float) / np.sum(weights)
+    w_bar = pw @ w
+    spread = np.einsum("n,ni,ni->", pw, w - w_bar, w - w_bar)
+    within = np.einsum("n,nij,njk,nik->", pw, jac, ps, jac)
+    power, trace = float(w_bar @ w_bar), float(spread + within)
+    return math.sqrt(power - trace) if power > sigma_k**2 * trace else 0.0
+
+
+def range_mass(weights: np.ndarray, xs: np.ndarray, own: OwnshipState, lo_m: float,
+               hi_m: float) -> float:
+    """The weight of a track's mixture components (``weights`` (n,), states ``xs`` (n, 9),
+    NED) whose range lies in ``[lo_m, hi_m]``: a range bank's probability of the window,
+    each component taken at its mean, as the tracker's negative information re-weights
+    them (:meth:`fusion.track.RangeBank.reweight`)."""
+    rng = np.linalg.norm(xs[:, POS] - own.position_ned_m, axis=1)
+    pw = np.asarray(weights, dtype=float) / np.sum(weights)
+    return float(pw[(rng >= lo_m) & (rng <= hi_m)].sum())
+
+
 @dataclass(frozen=True)
 class SchedulerSettings:
     """Tuning of :class:`RadarScheduler` (module docstring); units in the names."""
@@ -112,6 +178,7 @@ class SchedulerSettings:
     acquisition_retry_s: float = 2.0
     threat_lead_s: float = 1.0
     collision_los_rate_rps: float = 0.02
+    los_rate_sigma_k: float = 2.0
     threat_tau_s: float = 20.0
     revisit_min_s: float = 1.0
     revisit_max_s: float = 4.0
@@ -122,6 +189,7 @@ class SchedulerSettings:
     acquisition_accel_mps2: float = 1.0
     shared_beam_rad: float = 0.2
     exclusion_m: float = 25.0
+    max_same_side: int = 2
     max_nulls: int = 3
     #: the fastest intruder an acquisition dwell looks for (m/s): its rate window is the
     #: range rates such an intruder can have on the cued line of sight from the moving
@@ -146,6 +214,11 @@ class SchedulerSettings:
                     "max_geometric_accel_mps2", "sigma_ref_m", "intruder_speed_max_mps"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"SchedulerSettings.{key} must be positive")
+        if not (isinstance(self.max_same_side, int) and self.max_same_side >= 1):
+            raise ValueError("SchedulerSettings.max_same_side must be an integer >= 1 "
+                             "(both sides of a shared beam get searched)")
+        if not self.los_rate_sigma_k >= 0:
+            raise ValueError("SchedulerSettings.los_rate_sigma_k must be >= 0")
 
 
 def range_kinematics(x: np.ndarray, own: OwnshipState) -> np.ndarray:
@@ -190,6 +263,7 @@ class RadarScheduler:
         self.ground_down_m = None if ground_down_m is None else float(ground_down_m)
         self._ready: dict[str, float] = {}  # acquisition: when ready (first, or retry)
         self._tries: dict[str, int] = {}  # acquisition dwells since the track lost its range
+        self._sides: dict[str, list] = {}  # beside a shared beam: the last sides searched
         self._last_dwell: dict[str, float] = {}  # tracking: start of its last dwell
         self._credit = 1.0  # acquisition credit (module docstring)
 
@@ -230,7 +304,7 @@ class RadarScheduler:
         tc = t0 + self.t_ref
         acq, trk = [], []
         live = {tr.track_id for tr in tracks if tr.status != "deleted"}
-        for book in (self._ready, self._tries, self._last_dwell):
+        for book in (self._ready, self._tries, self._sides, self._last_dwell):
             for tid in [k for k in book if k not in live]:
                 del book[tid]
         for tr in tracks:
@@ -250,6 +324,7 @@ class RadarScheduler:
                 continue
             self._ready.pop(tr.track_id, None)
             self._tries.pop(tr.track_id, None)
+            self._sides.pop(tr.track_id, None)
             kin = range_kinematics(x, own)
             if kin[0] > self.profile.max_range or abs(kin[2]) > st.max_geometric_accel_mps2:
                 continue
@@ -315,7 +390,9 @@ class RadarScheduler:
 
     def _beside_shared_beam(self, cue: Cue, v: _View, tracks, tc: float,
                             own: OwnshipState) -> Cue:
-        """An acquisition cue whose beam holds a ranged track searches beside its range."""
+        """An acquisition cue whose beam holds a ranged track searches beside its range
+        (module docstring): on the side that the track's range bank gives more probability,
+        never one side more than ``max_same_side`` tries running."""
         st = self.settings
         shared = [float(np.linalg.norm(x[POS] - own.position_ned_m))
                   for tr, x, _, ang in self._others(v, tracks, tc, own)
@@ -323,13 +400,22 @@ class RadarScheduler:
         if not shared:
             return cue
         r_b = min(shared)
-        near_ok = r_b - st.exclusion_m > 2 * st.exclusion_m
-        far_ok = r_b + st.exclusion_m < self.profile.max_range - 2 * st.exclusion_m
-        if near_ok and (not far_ok or (self._tries[v.track.track_id] - 1) // 2 % 2 == 1):
-            return replace(cue, range_window=(0.0, r_b - st.exclusion_m))
-        if far_ok:
-            return replace(cue, range_window=(r_b + st.exclusion_m, self.profile.max_range))
-        return cue
+        sides = {}
+        if r_b - st.exclusion_m > 2 * st.exclusion_m:
+            sides["near"] = (0.0, r_b - st.exclusion_m)
+        if r_b + st.exclusion_m < self.profile.max_range - 2 * st.exclusion_m:
+            sides["far"] = (r_b + st.exclusion_m, self.profile.max_range)
+        if not sides:
+            return cue
+        last = self._sides.setdefault(v.track.track_id, [])
+        if len(sides) == 2 and len(last) == st.max_same_side and len(set(last)) == 1:
+            side = "near" if last[-1] == "far" else "far"
+        else:
+            w, xs, _ = v.track.filter.components(max(tc, v.track.filter.t))
+            side = max(sides, key=lambda k: range_mass(w, xs, own, *sides[k]))
+        last.append(side)
+        del last[:-st.max_same_side]
+        return replace(cue, range_window=sides[side])
 
     def cue_for(self, tr: Track, tc: float, own: OwnshipState) -> Cue:
         """The cue for a dwell whose ``t_ref`` is ``tc``: acquisition (bearing and line of
@@ -338,10 +424,12 @@ class RadarScheduler:
         x, cov = tr.filter.predicted(max(tc, tr.filter.t))
         az, el = _mount_az_el(x, own)
         if not tr.filter.has_range:
-            # the line of sight's angular rate is known from the bearings alone (every range
-            # hypothesis of the bank agrees on it): pass it for the geometric acceleration
+            # the line of sight's angular rate comes from the bearings alone (the bank's
+            # range hypotheses agree on it once it has settled), if it is significant:
+            # pass it for the geometric acceleration
             rel = x[POS] - own.position_ned_m
-            omega = _los_rate(x, own)
+            omega = cued_los_rate(*tr.filter.components(max(tc, tr.filter.t)), own,
+                                  st.los_rate_sigma_k)
             # a stationary object's range rate on this line of sight, +- the fastest intruder
             still = -float(rel @ own.velocity_ned_mps) / max(float(np.linalg.norm(rel)), 1e-6)
             v_max = st.intruder_speed_max_mps

@@ -164,6 +164,16 @@ class TrackFilter:
             return self.state.x, self.state.P
         return self.state.predicted(dt)
 
+    def components(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Weights ``(n,)``, states ``(n, 9)`` and covariances ``(n, 9, 9)`` predicted to
+        ``t``: a bank's components, or a ranged track's one state; filter unchanged."""
+        if isinstance(self.state, RangeBank):
+            bank = self.state
+            xs, ps = bank.imm.predicted(t - self.t) if t != self.t else (bank.imm.x, bank.imm.P)
+            return bank.weights, xs, ps
+        x, p = self.predicted(t)
+        return np.ones(1), x[None], p[None]
+
     def _step(self, m: Measurement) -> float:
         self.state.predict(m.t - self.t)
         self.t = m.t

@@ -2,6 +2,7 @@
 a cue asks, and acquisitions beside a beam-sharing neighbour (fusion.scheduler)."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, RadarScheduler, SchedulerSettings, Tracker, TrackerSettings
 from fusion.models import OwnshipState, hx_bearing
+from fusion.scheduler import _los_rate, cued_los_rate, range_mass
 from radar import PROFILES
 from vision import CameraDetection
 
@@ -146,31 +148,77 @@ def test_cues_ask_only_what_the_radar_can_search():
     assert sch.next(tracker.live(), 0.0, lambda t: OWN)[0] is track
 
 
-def test_an_acquisition_beside_a_ranged_neighbour_searches_beside_its_range():
-    """The far intruder's acquisition beam (4 deg from a ranged drone at 430 m) searches
-    beyond the drone's range on tries 1-2 and short of it on 3-4; even tries search for a
-    manoeuvre; the drone's bearing is inside the beam, so it is not a null."""
+def _beside_drone(miss_likelihood=None, drone_m=430.0):
+    """A far intruder (1600 m) 4 deg from a ranged drone at ``drone_m``, and its
+    acquisition cues: ``cues(n, after)`` takes the next ``n``, calling ``after(track, cue,
+    t0)`` after each of them."""
     st = SchedulerSettings()
     far = _state(1600, 0.0, -0.4, vel=(-35.0, 0.0, 0.0))
-    drone = _state(430, 4.0, 0.3)
+    drone = _state(drone_m, 4.0, 0.3)
     tracker, (t_far, t_drone) = _tracker([far, drone], ranged=[1])
+    tracker.miss_likelihood = miss_likelihood
     assert t_drone.filter.has_range and not t_far.filter.has_range
     sch = RadarScheduler(PROFILE, st)
-    cues = []
-    t0 = 1.0
-    while len(cues) < 4:
-        track, cue = sch.next(tracker.live(), t0, lambda t: OWN)
-        if track is t_far:
-            cues.append(cue)
-        t0 += st.acquisition_retry_s  # ready again
     r_d = np.linalg.norm(drone[:3])
-    for k in (0, 1):
-        assert cues[k].range_window == pytest.approx((r_d + st.exclusion_m, PROFILE.max_range),
-                                                     abs=1.0)
-    for k in (2, 3):
-        assert cues[k].range_window == pytest.approx((0.0, r_d - st.exclusion_m), abs=1.0)
-    assert [c.accel_max for c in cues] == [0.0, st.acquisition_accel_mps2] * 2
-    assert all(c.nulls == () for c in cues)
+    sides = {"near": (0.0, r_d - st.exclusion_m), "far": (r_d + st.exclusion_m, PROFILE.max_range)}
+
+    def cues(n, after=lambda *a: None):
+        out, t0 = [], 1.0
+        while len(out) < n:
+            track, cue = sch.next(tracker.live(), t0, lambda t: OWN)
+            if track is t_far:
+                out.append(cue)
+                after(track, cue, t0)
+            t0 += st.acquisition_retry_s  # ready again
+        return out
+
+    def side(cue):
+        (name,) = [k for k, w in sides.items() if cue.range_window == pytest.approx(w, abs=1.0)]
+        return name
+
+    return st, tracker, t_far, sides, cues, side
+
+
+def test_an_acquisition_beside_a_ranged_neighbour_searches_beside_its_range():
+    """The far intruder's acquisition beam searches beside the drone's range: beyond it,
+    where its bank holds the more probability, but not more than ``max_same_side`` tries
+    running (here no dwell re-weights the bank, so only that rule turns it); even tries
+    search for a manoeuvre; the drone's bearing is inside the beam, so it is not a null."""
+    st, tracker, t_far, sides, cues, side = _beside_drone()
+    w, xs, _ = t_far.filter.components(t_far.filter.t)
+    mass = {k: range_mass(w, xs, OWN, *win) for k, win in sides.items()}
+    assert mass["far"] > mass["near"]
+    got = cues(6)
+    assert [side(c) for c in got] == ["far", "far", "near", "far", "far", "near"]
+    assert [c.accel_max for c in got] == [0.0, st.acquisition_accel_mps2] * 3
+    assert all(c.nulls == () for c in got)
+
+
+def test_a_side_searched_in_vain_gives_way_to_the_likelier_one():
+    """With the tracker weighing empty dwells (a 5 % chance of missing a target where the
+    dwell searched), one empty dwell beyond a drone at 1000 m leaves the bank's components
+    there less weight than those short of it (``range_mass``: the weights of the
+    components whose range is in the window), and the next try searches short of it: the
+    side follows the evidence, not a fixed alternation (which searched beyond it twice)."""
+    st, tracker, t_far, sides, cues, side = _beside_drone(lambda r: 0.05, drone_m=1000.0)
+    masses = []
+
+    def nothing(track, cue, t0):
+        w, xs, _ = track.filter.components(track.filter.t)
+        masses.append({k: range_mass(w, xs, OWN, *win) for k, win in sides.items()})
+        tracker.process_radar(RadarResult(track.track_id, t0 + 0.5, OWN,
+                                          SimpleNamespace(detected=False),
+                                          range_window=cue.range_window))
+
+    got = cues(2, nothing)
+    assert [side(c) for c in got] == ["far", "near"]
+    assert masses[0]["far"] > masses[0]["near"] > masses[1]["far"]
+    assert masses[1]["near"] > masses[1]["far"]
+    w, xs, _ = t_far.filter.components(t_far.filter.t)
+    rng = np.linalg.norm(xs[:, :3], axis=1)
+    lo, hi = sides["near"]
+    assert range_mass(w, xs, OWN, lo, hi) == pytest.approx(
+        sum(wi for wi, r in zip(w / w.sum(), rng, strict=True) if lo <= r <= hi))
 
 
 def test_settings_keep_the_bound_meaningful():
@@ -236,3 +284,69 @@ def test_an_acquisition_searches_the_rates_an_intruder_can_have_from_the_moving_
     assert 0.5 * (lo + hi) == pytest.approx(still, abs=0.5)
     assert 0.5 * (hi - lo) == pytest.approx(st.intruder_speed_max_mps)
     assert lo < -(43.0 + 75.0) * u[0] < hi and lo < -PROFILE.max_rate_mps
+
+
+def _one(x, p):
+    return np.ones(1), x[None], p[None]
+
+
+def test_a_settled_states_cued_rate_is_its_line_of_sight_rate():
+    """Closed form: 30 m/s across a 1000 m line of sight is 0.03 rad/s."""
+    x = np.r_[1000.0, 0.0, 0.0, 0.0, 30.0, 0.0, 0.0, 0.0, 0.0]
+    assert cued_los_rate(*_one(x, np.eye(9) * 1e-8), OWN, 2.0) == pytest.approx(0.03, rel=1e-6)
+
+
+def test_the_cued_rate_removes_the_rate_the_uncertainty_adds():
+    """``|w_bar|^2 - cued^2`` is ``tr S_w``: against a Monte Carlo of ``E|w(x)|^2 -
+    |w(x_bar)|^2`` over the state's Gaussian, and (a mixture of two exact states) against
+    the spread of their rates, a closed form."""
+    x = np.r_[1000.0, 100.0, -50.0, 2.0, 30.0, -4.0, 0.0, 0.0, 0.0]
+    p = np.diag([25.0, 25.0, 25.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0])
+
+    def w_of(s):
+        return np.cross(s[..., :3], s[..., 3:6]) / np.sum(s[..., :3]**2, -1)[..., None]
+
+    samples = np.random.default_rng(3).multivariate_normal(x, p, 200_000)
+    mc = np.mean(np.sum(w_of(samples)**2, -1)) - np.sum(w_of(x)**2)
+    trace = np.sum(w_of(x)**2) - cued_los_rate(*_one(x, p), OWN, 2.0)**2
+    assert trace == pytest.approx(mc, rel=0.05)
+    a, b = x.copy(), x.copy()
+    a[3:6], b[3:6] = (0.0, 30.0, 0.0), (0.0, 10.0, 0.0)
+    a[:3] = b[:3] = (1000.0, 0.0, 0.0)
+    two = (np.array([0.5, 0.5]), np.stack([a, b]), np.stack([np.eye(9) * 1e-10] * 2))
+    assert cued_los_rate(*two, OWN, 1.5) == pytest.approx(math.sqrt(0.02**2 - 0.01**2), rel=1e-5)
+    assert cued_los_rate(*two, OWN, 2.5) == 0.0  # 0.02^2 <= 2.5^2 * 0.01^2: not significant
+
+
+def test_a_young_tracks_rate_is_cued_only_when_its_bearings_show_it():
+    """Monte Carlo over noisy bearings (0.36 mrad): a constant-bearing intruder's track four
+    frames old is cued with no rate in all but about ``exp(-sigma_k^2)`` of the draws (the
+    module's chi-square bound, 1.8 %), where the plug-in rate is never zero; a crossing one
+    (0.03 rad/s), a second old, is cued its rate within 10 %."""
+    st = SchedulerSettings()
+    sched = RadarScheduler(PROFILE, st)
+    rng = np.random.default_rng(11)
+
+    def cue(x, frames, seed_rng):
+        tr = Tracker(TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
+                                     radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0))
+        for k in range(frames):
+            az, el = hx_bearing(_at(x, k / 15), OWN) + seed_rng.normal(0.0, 3.6e-4, 2)
+            tr.process_camera(k / 15, [CameraDetection(k / 15, az, el, COV, 0.9, 5.0, 0.0, 0.0)],
+                              OWN)
+        (track,) = tr.live()
+        return track, sched.cue_for(track, frames / 15 + 0.5, OWN)
+
+    x = _state(1500, 10.0, -3.0, vel=(-60.0 * math.cos(math.radians(10.0)),
+                                      -60.0 * math.sin(math.radians(10.0)), 0.0))
+    cued, plug = [], []
+    for _ in range(200):
+        track, c = cue(x, 4, rng)
+        cued.append(c.los_rate)
+        plug.append(_los_rate(track.filter.predicted(4 / 15 + 0.5)[0], OWN))
+    assert np.mean(np.array(cued) > 0) <= 0.05
+    assert min(plug) > 0
+    crossing = _state(500, 0.0, 0.0, vel=(0.0, 15.0, 0.0))
+    rates = [cue(crossing, 15, rng)[1].los_rate for _ in range(20)]
+    assert np.median(rates) == pytest.approx(0.03 * (500 / math.hypot(500, 15 * 1.5))**2,
+                                             rel=0.1)
