@@ -249,6 +249,9 @@ class Track:
     #: ``SNR_MEMORY`` fixes) that predicts it (:mod:`fusion.tracker`)
     miss_evidence: float = 0.0
     snr_at_km: float = math.nan
+    #: the camera's apparent size of it, ``20 log10`` px, averaged over ``SIZE_MEMORY``
+    #: frames (:mod:`fusion.tracker`; what :mod:`fusion.pairing` weighs against its echo)
+    size_db: float = math.nan
     range_unproven: bool = False
     hidden_s: float = 0.0
     last_coverage_t: float | None = None

@@ -64,7 +64,7 @@ from typing import NamedTuple
 import numpy as np
 
 from frames import rotation_from_rpy, rpy_from_rotation
-from fusion import association, management
+from fusion import association, management, pairing
 from fusion.boresight import BoresightEstimator, BoresightSettings
 from fusion.gating import RadarMeasurement, range_rate_cov
 from fusion.imm import DEFAULT_MODELS, IMM
@@ -86,6 +86,9 @@ from fusion.track import Measurement, RangeBank, Track, TrackFilter, predicted_m
 CONFIDENT_PD, MAX_PD = 0.9, 0.99
 #: fixes over which a track's mean SNR is averaged (an exponential moving mean)
 SNR_MEMORY = 4
+#: camera frames over which a track's apparent size is averaged (an exponential moving
+#: mean in dB: a 70 m/s closing aircraft at 1 km grows 0.6 dB a second)
+SIZE_MEMORY = 10
 #: the mean over an exponential RCS ``x = e^u`` on a grid in ``u`` (density ``e^(u - e^u)``,
 #: its mass outside [-16, 3] below 1e-7), trapezoid weights
 _LOG_X = np.linspace(-16.0, 3.0, 384)
@@ -102,6 +105,20 @@ def fluctuating_pd(pd_of_snr, mean_snr_db: float) -> float:
     (``1 - exp(-10^((14.6 - 18) / 10))`` = 0.37 of them below the detection curve's middle)."""
     db = mean_snr_db + _LOG_X * (10 / math.log(10))
     return float(_LOG_W @ np.array([pd_of_snr(float(v)) for v in db]))
+
+
+def _size_px(d) -> float:
+    """A camera detection's apparent size (px); 0 where its source gives none."""
+    return float(getattr(d, "size_px", 0.0) or 0.0)
+
+
+def _note_size(tr: Track, size_px: float) -> None:
+    """Fold one frame's apparent size into ``tr.size_db`` (``SIZE_MEMORY``)."""
+    if not (math.isfinite(size_px) and size_px > 0):
+        return
+    db = 20.0 * math.log10(size_px)
+    tr.size_db = db if not math.isfinite(tr.size_db) else (
+        tr.size_db + (db - tr.size_db) / SIZE_MEMORY)
 
 
 @dataclass(frozen=True)
@@ -142,6 +159,16 @@ class TrackerSettings:
     #: bears the range out, and loses it at its own first empty dwell (module docstring);
     #: False: any range confirms (the tracker before it, for comparisons)
     prove_borrowed_ranges: bool = True
+    #: two ranged tracks whose bearings lie within ``pairing_beam_rad`` (their echoes
+    #: inside each other's DoA gates) swap ranges when their camera sizes and echo
+    #: strengths say each holds the other's (fusion.pairing, with its model's slope,
+    #: spread and tests); False: never (the tracker before it, for comparisons)
+    repair_pairings: bool = True
+    pairing_beam_rad: float = 0.1
+    pairing_rcs_span_slope: float = pairing.PairingSettings.rcs_span_slope
+    pairing_sigma_db: float = pairing.PairingSettings.sigma_db
+    pairing_z_reject: float = pairing.PairingSettings.z_reject
+    pairing_z_accept: float = pairing.PairingSettings.z_accept
     coast_after_s: float = 1.5
     delete_after_s: float = 5.0
     #: the longest a track predicted outside every sensor's coverage coasts through the
@@ -211,6 +238,15 @@ class TrackerSettings:
             raise ValueError("TrackerSettings.bank_gate_range_frac must be finite and >= 0")
         if not isinstance(self.prove_borrowed_ranges, bool):
             raise ValueError("TrackerSettings.prove_borrowed_ranges must be true or false")
+        if not isinstance(self.repair_pairings, bool):
+            raise ValueError("TrackerSettings.repair_pairings must be true or false")
+        if not (math.isfinite(self.pairing_beam_rad) and self.pairing_beam_rad > 0):
+            raise ValueError("TrackerSettings.pairing_beam_rad must be positive")
+        try:
+            self.pairing  # noqa: B018 (validates the pairing's settings)
+        except ValueError as e:
+            raise ValueError(f"TrackerSettings: {e}".replace("PairingSettings.",
+                                                            "pairing_")) from None
         if not isinstance(self.estimate_boresight, bool):
             raise ValueError("TrackerSettings.estimate_boresight must be true or false")
         if not (math.isfinite(self.boresight_prior_sigma_rad)
@@ -239,6 +275,11 @@ class TrackerSettings:
                     "range_lost_max_misses"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"TrackerSettings.{key} must be positive")
+
+    @property
+    def pairing(self) -> pairing.PairingSettings:
+        return pairing.PairingSettings(self.pairing_rcs_span_slope, self.pairing_sigma_db,
+                                       self.pairing_z_reject, self.pairing_z_accept)
 
     @property
     def camera_floor(self) -> np.ndarray:
@@ -281,6 +322,7 @@ class _Bearing(NamedTuple):
     el_rad: float
     cov_rad2: np.ndarray
     score: float
+    size_px: float
 
 
 @dataclass(frozen=True)
@@ -368,7 +410,7 @@ class Tracker:
         live = self.live()
         raw = list(detections)
         dets = raw if self.boresight is None else [_Bearing(*self.boresight.correct(
-            d.az_rad, d.el_rad, d.cov_rad2), d.score) for d in raw]
+            d.az_rad, d.el_rad, d.cov_rad2), d.score, _size_px(d)) for d in raw]
         floor = st.camera_floor
         zs = np.array([[d.az_rad, d.el_rad] for d in dets]).reshape(-1, 2)
         rs = np.array([np.asarray(d.cov_rad2) + floor for d in dets]).reshape(-1, 2, 2)
@@ -377,7 +419,8 @@ class Tracker:
         taken = np.isfinite(cost).any(axis=0)  # inside some track's gate: not a new object
         assigned = set()
         for i, j in association.assign(cost):
-            self._fuse_camera(live[i], Measurement(t, zs[j], rs[j], BEARING, own, "camera"))
+            self._fuse_camera(live[i], Measurement(t, zs[j], rs[j], BEARING, own, "camera"),
+                              _size_px(dets[j]))
             if self.boresight is not None:
                 live[i].camera_looks.append((t, (raw[j].az_rad, raw[j].el_rad),
                                              raw[j].cov_rad2, own.bearing_frame))
@@ -398,7 +441,7 @@ class Tracker:
             for tk, dk, ownk in looks:
                 self._fuse_camera(tr, Measurement(tk, np.array([dk.az_rad, dk.el_rad]),
                                                   np.asarray(dk.cov_rad2) + floor, BEARING, ownk,
-                                                  "camera"))
+                                                  "camera"), _size_px(dk))
         self.maintain(t)
 
     def _navigated(self, own: OwnshipState) -> OwnshipState:
@@ -408,7 +451,8 @@ class Tracker:
             return own
         return replace(own, position_sigma_m=self.settings.ownship_position_sigma_m)
 
-    def _fuse_camera(self, tr: Track, m: Measurement) -> None:
+    def _fuse_camera(self, tr: Track, m: Measurement, size_px: float) -> None:
+        _note_size(tr, size_px)
         tr.hidden_s = 0.0
         tr.filter.add(m)
         tr.hits.append(True)
@@ -470,6 +514,7 @@ class Tracker:
         tr.camera_frames.append(t)
         tr.last_camera_t = tr.last_update_t = t
         tr.sources.add("camera")
+        _note_size(tr, _size_px(d))
         return tr
 
     # ---- radar -------------------------------------------------------------------------
@@ -501,6 +546,8 @@ class Tracker:
                 started += 1
         if cued is not None and all(live[i] is not cued for i, _ in pairs):
             self._missed(cued, res, seen_nothing=not meas)
+        if st.repair_pairings:
+            self._repair_pairings(res.t_s, res.own)
         self.maintain(res.t_s)
         return bool(pairs) or started > 0
 
@@ -559,6 +606,36 @@ class Tracker:
             if self.boresight is not None:  # the DoA's own covariance, without the floor
                 self.boresight.offer(res.t_s, tr.camera_looks, m.z_doa,
                                      m.r_doa - self.settings.doa_floor, res.own.bearing_frame)
+
+    def _repair_pairings(self, t: float, own: OwnshipState) -> None:
+        """Two camera-held ranged tracks in one beam (``pairing_beam_rad``) that hold each
+        other's ranges (:func:`fusion.pairing.should_swap` on their sizes, echo strengths
+        and ranges) swap them: each becomes a bank along its own bearing and takes the
+        other's predicted range and rate, with that prediction's covariance, as one fix.
+        After a swap the pairing fits, so the test does not swap it back."""
+        st = self.settings
+        held = []
+        for tr in self.live():
+            if (tr.filter.has_range and "camera" in tr.sources and math.isfinite(tr.size_db)
+                    and math.isfinite(tr.snr_at_km) and tr.snr_at_km > 0):
+                x, p = tr.filter.predicted(max(t, tr.filter.t))
+                held.append((tr, x, p, x[POS] - own.position_ned_m))
+        for (a, xa, pa, ra), (b, xb, pb, rb) in itertools.combinations(held, 2):
+            na, nb = float(np.linalg.norm(ra)), float(np.linalg.norm(rb))
+            if min(na, nb) <= 0:
+                continue
+            if float(np.arccos(np.clip(ra @ rb / (na * nb), -1.0, 1.0))) > st.pairing_beam_rad:
+                continue
+            if pairing.should_swap((a.size_db, b.size_db),
+                                   (10 * math.log10(a.snr_at_km), 10 * math.log10(b.snr_at_km)),
+                                   (na, nb), st.pairing):
+                za, sa = predicted_measurement(xa, pa, RANGE_RATE, own)
+                zb, sb = predicted_measurement(xb, pb, RANGE_RATE, own)
+                for tr, z, s in ((a, zb, sb), (b, za, sa)):
+                    self._drop_range(tr, t, own)
+                    tr.filter.add(Measurement(max(t, tr.filter.t), z, s, RANGE_RATE, own,
+                                              "radar"))
+                a.snr_at_km, b.snr_at_km = b.snr_at_km, a.snr_at_km
 
     def _missed(self, tr: Track, res: RadarResult, seen_nothing: bool) -> None:
         """The cued track got nothing from its dwell."""

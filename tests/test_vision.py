@@ -64,8 +64,35 @@ def test_detector_field_of_view_size_and_false_alarms():
     assert len(frame_times(CameraModel(), 0.0, 2.0)) == 30
 
 
+def test_the_reported_size_is_a_whole_pixel_box_with_its_relative_error():
+    """The box is in whole pixels, at least one, its log error spread ``size_sigma_frac``
+    (a 96 px target: rounding adds little); its draws come from a stream of their own, so
+    the detections and bearings of a seed are those without the size error."""
+    near = {"a": np.array([200.0, 20.0, -10.0])}
+    true_px = 10.0 * CameraModel().focal_px / float(np.linalg.norm(near["a"]))
+    runs = {}
+    for frac in (0.15, 0.0):
+        det = SyntheticDetector(settings=DetectorSettings(false_alarm_rate=0.5,
+                                                          size_sigma_frac=frac), seed=4)
+        runs[frac] = [det.frame(k / 15, near, {"a": 10.0}) for k in range(3000)]
+    sizes = np.array([d.size_px for f in runs[0.15] for d in f if d.truth_id])
+    assert np.all(sizes == np.rint(sizes)) and sizes.min() >= 1.0
+    assert np.std(np.log(sizes / true_px)) == pytest.approx(0.15, abs=0.01)
+    assert np.mean(np.log(sizes / true_px)) == pytest.approx(0.0, abs=0.01)
+    assert all(d.size_px == np.rint(true_px) for f in runs[0.0] for d in f if d.truth_id)
+    for a, b in zip(runs[0.15], runs[0.0], strict=True):
+        assert [(d.az_rad, d.el_rad, d.score) for d in a] == [(d.az_rad, d.el_rad, d.score)
+                                                              for d in b]
+    far = SyntheticDetector(seed=5)
+    tiny = [d.size_px for _ in range(3000)
+            for d in far.frame(0.0, {"a": np.array([1000.0, 0.0, 0.0])}, {"a": 0.5})]
+    assert set(tiny) <= {1.0, 2.0, 3.0} and 1.0 in tiny  # 1.5 px: boxes of 1-2 px
+
+
 def test_settings_are_validated():
     with pytest.raises(ValueError, match="hfov_deg"):
         CameraModel(hfov_deg=200.0)
     with pytest.raises(ValueError, match="pd_max"):
         DetectorSettings(pd_max=0.0)
+    with pytest.raises(ValueError, match="size_sigma_frac"):
+        DetectorSettings(size_sigma_frac=-0.1)

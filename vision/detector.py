@@ -8,10 +8,12 @@ size ``span_m * f / range`` (pixels) sets the detection probability, a logistic
 a 0.4 m drone is 1.5 px at 500 m through a 4K, 90 deg lens). A detected target's image
 position gets Gaussian pixel noise of ``pixel_sigma_px`` and is quantised to the pixel grid,
 so its bearing error variance is ``sigma^2 + 1/12`` px^2 per axis; the reported covariance
-says exactly that. False alarms (clutter, glints, birds) arrive as a Poisson process,
-``false_alarm_rate`` per frame, uniform over the image, with scores drawn lower than
-targets'. Frames are stamped with their exposure time; they are delivered ``latency_s``
-later.
+says exactly that. The reported size is the detector's box: the apparent size with a
+log-normal relative error of ``size_sigma_frac``, in whole pixels, at least one (drawn from
+a stream of its own, so the bearings and detections of a seed do not depend on it). False
+alarms (clutter, glints, birds) arrive as a Poisson process, ``false_alarm_rate`` per
+frame, uniform over the image, with scores drawn lower than targets'. Frames are stamped
+with their exposure time; they are delivered ``latency_s`` later.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ class DetectorSettings:
     size_scale_px: float = 0.5
     pixel_sigma_px: float = 0.7
     false_alarm_rate: float = 0.2
+    size_sigma_frac: float = 0.15
 
     def __post_init__(self) -> None:
         if not 0 < self.pd_max <= 1:
@@ -58,6 +61,8 @@ class DetectorSettings:
         if self.size_scale_px <= 0 or self.pixel_sigma_px < 0 or self.false_alarm_rate < 0:
             raise ValueError("DetectorSettings: size_scale_px > 0, pixel_sigma_px >= 0 and "
                              "false_alarm_rate >= 0 are required")
+        if not (math.isfinite(self.size_sigma_frac) and self.size_sigma_frac >= 0):
+            raise ValueError("DetectorSettings.size_sigma_frac must be finite and >= 0")
 
     def p_detect(self, size_px):
         return self.pd_max / (1.0 + np.exp(-(np.asarray(size_px) - self.size50_px)
@@ -72,6 +77,7 @@ class SyntheticDetector:
         self.camera = camera or CameraModel()
         self.settings = settings or DetectorSettings()
         self.rng = np.random.default_rng(seed)
+        self.size_rng = np.random.default_rng([seed, 1])
 
     def frame(self, t_s: float, rel_mount_m: dict[str, np.ndarray],
               span_m: dict[str, float]) -> list[CameraDetection]:
@@ -97,7 +103,9 @@ class SyntheticDetector:
                               cam.height_px - 1))
             az, el, cov = cam.bearing(c, r, var)
             score = float(np.clip(st.p_detect(size) * (0.8 + 0.2 * rng.random()), 0, 1))
-            out.append(CameraDetection(t_s, az, el, cov, score, float(size), c, r, tid))
+            box = max(1.0, float(np.rint(size * math.exp(
+                st.size_sigma_frac * self.size_rng.standard_normal()))))
+            out.append(CameraDetection(t_s, az, el, cov, score, box, c, r, tid))
         for _ in range(rng.poisson(st.false_alarm_rate)):
             c = float(rng.integers(0, cam.width_px))
             r = float(rng.integers(0, cam.height_px))

@@ -1,0 +1,233 @@
+"""Two ranged tracks in one beam holding each other's ranges: the size-echo pairing test
+(fusion.pairing) and the tracker's swap (fusion.tracker ``_repair_pairings``)."""
+
+import math
+
+import numpy as np
+import pytest
+from tracker_fixtures import doa_of, fix_of
+
+from fusion import RadarResult, Tracker, TrackerSettings
+from fusion.models import OwnshipState, hx_bearing, hx_range_rate
+from fusion.pairing import MIN_RANGE_FRAC, PairingSettings, pairing_misfits, should_swap
+from fusion.tracker import SIZE_MEMORY, SNR_MEMORY
+from sim.encounters import KINDS, EncounterSettings
+from vision import CameraDetection
+
+OWN = OwnshipState(0.0, np.zeros(3), np.zeros(3), np.eye(3))
+COV = np.eye(2) * (3.6e-4) ** 2
+FOCAL_PX = 3000.0
+#: SNR (linear) of a 1 m^2 target at 1 km: 20 dB for a 5 m^2 aircraft at 2 km
+SNR_1M2_AT_KM = 320.0
+
+
+def _kind_draws(n_total=200_000, seed=0):
+    """RCS (dB) and span (20 log10 m) drawn as the encounter generator draws them."""
+    rng = np.random.default_rng(seed)
+    rcs, span = [], []
+    for name, w in EncounterSettings().kind_weights.items():
+        k, n = KINDS[name], int(w * n_total)
+        rcs.append(10 * np.log10(rng.uniform(*k.rcs_m2, n)))
+        span.append(20 * np.log10(rng.uniform(*k.span_m, n)))
+    return np.concatenate(rcs), np.concatenate(span)
+
+
+def test_the_models_slope_and_spread_are_the_fit_over_the_encounter_kinds():
+    """The defaults are the module docstring's least-squares fit (slope 0.74, spread
+    2.5 dB; 4.1 dB at slope 1) and ``sigma_db`` adds the measurements' errors it lists, each
+    measured here: a Swerling 1 SNR's moving mean over ``SNR_MEMORY`` fixes, 1.6 dB, the
+    camera's whole-pixel box (15 % log-normal, vision.detector) over ``SIZE_MEMORY``
+    frames, at most 1.2 dB at 1.2 px."""
+    rcs, span = _kind_draws()
+    slope, offset = np.polyfit(span, rcs, 1)
+    spread = float(np.std(rcs - (offset + slope * span)))
+    st = PairingSettings()
+    assert st.rcs_span_slope == pytest.approx(slope, abs=0.01)
+    assert spread == pytest.approx(2.5, abs=0.1)
+    assert float(np.std(rcs - span)) == pytest.approx(4.1, abs=0.1)
+    rng = np.random.default_rng(1)
+    m, means = 1.0, []
+    for x in rng.exponential(size=40_000):
+        m += (x - m) / SNR_MEMORY
+        means.append(m)
+    echo_db = float(np.std(10 * np.log10(means[100:])))
+    assert echo_db == pytest.approx(1.6, abs=0.1)
+    worst = 0.0
+    for size in (1.2, 1.5, 2.0, 5.0, 20.0):
+        box = np.maximum(1.0, np.rint(size * np.exp(0.15 * rng.standard_normal(20_000))))
+        m, errs = 20 * math.log10(box[0]), []
+        for d in 20 * np.log10(box):
+            m += (d - m) / SIZE_MEMORY
+            errs.append(m - 20 * math.log10(size))
+        worst = max(worst, float(np.sqrt(np.mean(np.square(errs[100:])))))
+    assert worst == pytest.approx(1.2, abs=0.1)
+    assert st.sigma_db == pytest.approx(math.sqrt(spread**2 + echo_db**2 + 1.0 + worst**2),
+                                        abs=0.15)
+
+
+def test_the_misfits_are_those_of_the_physical_spans_and_rcs():
+    """Equivalent formulation: spans ``L = s r / f`` and RCS ``snr_at_km / K`` with any
+    focal length ``f`` and radar constant ``K``, residuals ``10 log RCS - b 20 log L``;
+    their differences under each pairing are :func:`pairing_misfits`."""
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        size_px, snr_at_km, r = rng.uniform(1, 30, 2), rng.uniform(1, 1e4, 2), rng.uniform(
+            100, 3000, 2)
+        f, k, b = rng.uniform(500, 5000), rng.uniform(10, 1000), rng.uniform(0.5, 1.0)
+
+        def e(track, echo, size_px=size_px, snr_at_km=snr_at_km, r=r, f=f, k=k, b=b):
+            span = size_px[track] * r[echo] / f
+            return 10 * math.log10(snr_at_km[echo] / k) - b * 20 * math.log10(span)
+
+        got = pairing_misfits(tuple(20 * np.log10(size_px)), tuple(10 * np.log10(snr_at_km)),
+                              tuple(r), b)
+        assert got == pytest.approx((e(0, 0) - e(1, 1), e(0, 1) - e(1, 0)), abs=1e-9)
+
+
+def test_monte_carlo_wrong_pairings_of_a_drone_and_an_aircraft_are_repaired_and_right_ones_kept():
+    """Pairs of intruders drawn from the encounter kinds at 200-2500 m, measured with the
+    errors ``sigma_db`` allows for: a right pairing is swapped in under 0.5 % of draws (the
+    model says 0.27 % at most, ``P(|N| > z_reject)``), a drone and an aircraft (VTOL,
+    helicopter) holding each other's ranges are swapped back in over 85 %."""
+    rng = np.random.default_rng(3)
+    names, st = list(KINDS), PairingSettings()
+    counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
+    for _ in range(6000):
+        k1, k2 = rng.choice(names, 2)
+        (rcs1, span1), (rcs2, span2) = [(rng.uniform(*KINDS[k].rcs_m2),
+                                         rng.uniform(*KINDS[k].span_m)) for k in (k1, k2)]
+        r1, r2 = rng.uniform(200, 2500, 2)
+        if abs(r1 - r2) <= MIN_RANGE_FRAC * max(r1, r2):
+            continue
+        size = tuple(20 * math.log10(s * FOCAL_PX / r) + rng.normal(0, 0.8)
+                     for s, r in ((span1, r1), (span2, r2)))
+        echo = tuple(10 * math.log10(x) + rng.normal(0, 1.9) for x in (rcs1, rcs2))
+        c = counts["mixed" if ("drone" in k1) != ("drone" in k2) else "alike"]
+        c[0] += 1
+        c[1] += should_swap(size, echo, (r1, r2), st)
+        c[2] += should_swap(size, echo[::-1], (r2, r1), st)
+    for n, false_swaps, _ in counts.values():
+        assert false_swaps / n < 0.005
+    n, _, repaired = counts["mixed"]
+    assert repaired / n > 0.85
+
+
+def test_sizes_that_say_nothing_of_the_echoes_swap_nothing():
+    """Every intruder with the scenario's default 2 m span, RCS 0.01 and 10 m^2: the
+    likelihood ratio favours swapping a right pairing, but the swapped one fits no better
+    than 3 sigma either, and neither is taken."""
+    st = PairingSettings()
+    r = (600.0, 1800.0)
+    size = tuple(20 * math.log10(2.0 * FOCAL_PX / x) for x in r)
+    echo = (10 * math.log10(0.01), 10 * math.log10(10.0))
+    current, swapped = pairing_misfits(size, echo, r, st.rcs_span_slope)
+    assert abs(swapped) < abs(current)
+    assert not should_swap(size, echo, r, st)
+    assert not should_swap(size, echo, (1000.0, 1050.0), st)  # ranges alike: nothing to swap
+
+
+@pytest.mark.parametrize("kwargs", [{"z_accept": 3.0, "z_reject": 3.0}, {"sigma_db": 0.0},
+                                    {"rcs_span_slope": math.nan}])
+def test_bad_pairing_settings_are_refused_by_name(kwargs):
+    with pytest.raises(ValueError, match="z_accept|sigma_db|rcs_span_slope"):
+        PairingSettings(**kwargs)
+    tracker_kwargs = {f"pairing_{k}": v for k, v in kwargs.items()}
+    with pytest.raises(ValueError, match="pairing_"):
+        TrackerSettings(**tracker_kwargs)
+    with pytest.raises(ValueError, match="pairing_beam_rad"):
+        TrackerSettings(pairing_beam_rad=-0.1)
+
+
+# ---- the tracker's swap ----------------------------------------------------------------
+AIRCRAFT = np.r_[1990.0, 0.0, 35.0, -60.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # 10 m, 5 m^2
+DRONE = np.r_[600.0, 6.0, 15.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # 0.5 m, 0.1 m^2, 0.6 deg off
+
+
+def _at(x, t):
+    return np.r_[x[:3] + x[3:6] * t, x[3:]]
+
+
+def _frame(tracker, t, sizes_m=(10.0, 0.5)):
+    dets = []
+    for x, span in zip((AIRCRAFT, DRONE), sizes_m, strict=True):
+        xt = _at(x, t)
+        az, el = hx_bearing(xt, OWN)
+        size = span * FOCAL_PX / float(np.linalg.norm(xt[:3]))
+        dets.append(CameraDetection(t, az, el, COV, 0.9, size, 0.0, 0.0))
+    tracker.process_camera(t, dets, OWN)
+
+
+def _echo(x, rcs_m2, t, doa_of_state):
+    """The fix of ``x`` at ``t`` with its radar-equation SNR and the DoA of another
+    state (the DoA's error as large as the separation)."""
+    xt = _at(x, t)
+    fix = fix_of(xt, OWN)
+    fix.snr_db = 10 * math.log10(SNR_1M2_AT_KM * rcs_m2 / (fix.range / 1000.0) ** 4)
+    return fix, doa_of(_at(doa_of_state, t), OWN)
+
+
+def _two_tracks(repair: bool, wrong: bool):
+    """Camera tracks of the aircraft and the drone, then one dwell cued at each: with
+    ``wrong`` the aircraft's returns the drone's echo and the drone's the aircraft's, each
+    with the DoA of the track it was cued at."""
+    st = TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
+                         radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0,
+                         repair_pairings=repair)
+    tracker = Tracker(st)
+    for k in range(15):
+        _frame(tracker, k / 15)
+    t = 14 / 15
+    by = {}
+    for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
+        az = hx_bearing(_at(x, t), OWN)[0]
+        by[name] = min(tracker.live(), key=lambda tr: abs(hx_bearing(tr.filter.x, OWN)[0] - az))
+    assert by["aircraft"] is not by["drone"]
+    echoes = {"aircraft": (AIRCRAFT, 5.0), "drone": (DRONE, 0.1)}
+    for k, (name, other) in enumerate((("aircraft", "drone"), ("drone", "aircraft"))):
+        tk = t + 0.5 * (k + 1)
+        x, rcs = echoes[other if wrong else name]
+        fix, doa = _echo(x, rcs, tk, echoes[name][0])
+        tracker.process_radar(RadarResult(by[name].track_id, tk, OWN, fix, doa))
+    return tracker, by, t + 1.0
+
+
+def _range(tr, t):
+    x, _ = tr.filter.predicted(max(t, tr.filter.t))
+    return float(np.linalg.norm(x[:3]))
+
+
+def test_two_tracks_holding_each_others_ranges_swap_them_and_keep_the_right_ones():
+    """The aircraft's track ranged by the drone's echo and the drone's by the aircraft's
+    (ground-acceptance seed 15's failure): without the repair they keep them; with it, the
+    second fix swaps them, each then within a few metres of its own intruder's range and
+    rate, and its own echoes join it from then on with no swap back."""
+    tracker, by, t = _two_tracks(repair=False, wrong=True)
+    r_air, r_drone = (float(np.linalg.norm(_at(x, t)[:3])) for x in (AIRCRAFT, DRONE))
+    assert _range(by["aircraft"], t) == pytest.approx(r_drone, abs=20)
+    assert _range(by["drone"], t) == pytest.approx(r_air, abs=20)
+
+    tracker, by, t = _two_tracks(repair=True, wrong=True)
+    for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
+        xt = _at(x, t)
+        pred, _ = by[name].filter.predicted(max(t, by[name].filter.t))
+        r_true, v_true = hx_range_rate(xt, OWN)
+        r_got, v_got = hx_range_rate(pred, OWN)
+        assert r_got == pytest.approx(r_true, abs=5.0), name
+        assert v_got == pytest.approx(v_true, abs=1.0), name
+    for k in range(4):  # its own echoes from then on
+        tk = t + 0.5 * k
+        _frame(tracker, tk)
+        for name, x, rcs in (("aircraft", AIRCRAFT, 5.0), ("drone", DRONE, 0.1)):
+            before = by[name].radar_detections
+            fix, doa = _echo(x, rcs, tk, x)
+            assert tracker.process_radar(RadarResult(by[name].track_id, tk, OWN, fix, doa))
+            assert by[name].radar_detections == before + 1
+            assert _range(by[name], tk) == pytest.approx(float(np.linalg.norm(_at(x, tk)[:3])),
+                                                         abs=5.0)
+
+
+def test_a_right_pairing_is_never_swapped():
+    tracker, by, t = _two_tracks(repair=True, wrong=False)
+    for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
+        assert _range(by[name], t) == pytest.approx(float(np.linalg.norm(_at(x, t)[:3])),
+                                                    abs=5.0)
