@@ -27,11 +27,26 @@ the range and echo strength it holds), the pairing's log-likelihood is
 ``-(e_1 - e_2)^2 / (4 sigma^2)`` up to a constant. With the camera size measured in
 pixels the focal length ``f`` cancels too.
 
-A swap needs both: the current pairing implausible (``|e_1 - e_2| > z_reject sigma
-sqrt 2``) and the swapped one plausible (``< z_accept sigma sqrt 2``). The likelihood ratio
-alone would swap the pairing of two objects whose sizes say nothing of their echoes (a
-scenario's default 2 m span for every intruder, RCS from 0.01 to 10 m^2): there both
-pairings fit badly and neither is taken.
+A swap needs both: the swapped pairing more likely than the current one by ``min_odds``
+(20: ``d_cur^2 - d_swap^2 > 2 ln(min_odds) s^2``, ``d`` the misfits, ``s = sigma sqrt 2``)
+and plausible itself (``|d_swap| < z_accept s``). Of a right pairing, the first wrongly
+holds when ``d_cur`` exceeds ``(2 ln(odds) s^2 + D^2) / 2D``, ``D`` the two pairings'
+separation (``d_cur - d_swap = 2 [(echo_1 - b R_1) - (echo_2 - b R_2)]``, ``R = 20 log10
+r``: the sizes cancel); its least is ``sqrt(2 ln odds) s``, so a right pairing is swapped
+in at most 0.7 % of draws (``P(N > 2.45)``), far fewer where ``D`` is not that one. The
+likelihood ratio alone would swap the pairing of two objects whose sizes say nothing of
+their echoes (a scenario's default 2 m span for every intruder, RCS from 0.01 to 10 m^2):
+there both pairings fit badly and neither is taken.
+
+The same test decides a dwell's fix that the outlier rule refuses (its DoA fits a ranged
+track, its range does not) when an unranged track shares that track's beam (ground-
+acceptance seeds 15 and 19: the aircraft's track held the drone's range, and the drone's
+own dwells brought the aircraft's echo, dropped as an outlier of the aircraft's track, so
+neither track was ever put right). The two hypotheses again pair two echoes with two
+images: the ranged track's own echo and range with it and the fix with the unranged one,
+or the other way round (:func:`should_exchange`). The fix's echo is one draw: a Swerling 1
+SNR spreads 5.6 dB in dB (``10 log10`` of an exponential), not the 1.6 dB of a moving
+mean, so that residual's sigma is ``fix_sigma_db``, 6.4 dB.
 """
 
 from __future__ import annotations
@@ -49,16 +64,17 @@ class PairingSettings:
 
     rcs_span_slope: float = 0.74
     sigma_db: float = 3.5
-    z_reject: float = 3.0
+    min_odds: float = 20.0
     z_accept: float = 2.0
+    fix_sigma_db: float = 6.4
 
     def __post_init__(self) -> None:
-        for key in ("rcs_span_slope", "sigma_db", "z_reject", "z_accept"):
+        for key in ("rcs_span_slope", "sigma_db", "min_odds", "z_accept", "fix_sigma_db"):
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"PairingSettings.{key} must be a positive number")
-        if self.z_accept >= self.z_reject:
-            raise ValueError("PairingSettings.z_accept must be below z_reject")
+        if self.min_odds <= 1:
+            raise ValueError("PairingSettings.min_odds must be over 1")
 
 
 def residual_db(size_db: float, echo_at_km_db: float, range_m: float, slope: float) -> float:
@@ -82,9 +98,27 @@ def should_swap(size_db: tuple[float, float], echo_at_km_db: tuple[float, float]
                 range_m: tuple[float, float], st: PairingSettings) -> bool:
     """Whether the two tracks hold each other's ranges (module docstring: the current
     pairing rejected, the swapped one accepted)."""
+    return _rejected_and_accepted(size_db, echo_at_km_db, range_m, st,
+                                  st.sigma_db * math.sqrt(2.0))
+
+
+def should_exchange(size_db: tuple[float, float], echo_at_km_db: tuple[float, float],
+                    range_m: tuple[float, float], st: PairingSettings) -> bool:
+    """Whether a ranged track (index 0: its size, its fixes' echo, its range) and an
+    unranged one in its beam (index 1: its size, one fix's echo and range) hold each
+    other's: the ranged one should take the fix and the unranged one the range (module
+    docstring; the fix's residual has ``fix_sigma_db``)."""
+    return _rejected_and_accepted(size_db, echo_at_km_db, range_m, st,
+                                  math.hypot(st.sigma_db, st.fix_sigma_db))
+
+
+def _rejected_and_accepted(size_db, echo_at_km_db, range_m, st: PairingSettings,
+                           scale: float) -> bool:
+    """The swapped pairing ``min_odds`` times likelier than the current one and within
+    ``z_accept`` of ``scale`` (the sigma of the difference of the two residuals)."""
     if abs(range_m[0] - range_m[1]) <= MIN_RANGE_FRAC * max(range_m):
         return False
     current, swapped = pairing_misfits(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
-    scale = st.sigma_db * math.sqrt(2.0)
-    return abs(current) > st.z_reject * scale and abs(swapped) < st.z_accept * scale
+    return (current**2 - swapped**2 > 2.0 * math.log(st.min_odds) * scale**2
+            and abs(swapped) < st.z_accept * scale)
 

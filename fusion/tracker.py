@@ -55,6 +55,7 @@ track's own camera looks.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from collections import deque
@@ -162,13 +163,16 @@ class TrackerSettings:
     #: two ranged tracks whose bearings lie within ``pairing_beam_rad`` (their echoes
     #: inside each other's DoA gates) swap ranges when their camera sizes and echo
     #: strengths say each holds the other's (fusion.pairing, with its model's slope,
-    #: spread and tests); False: never (the tracker before it, for comparisons)
+    #: spread and tests), and a ranged track and an unranged one in its beam exchange a
+    #: fix the outlier rule refused the same way; False: never (the tracker before it,
+    #: for comparisons)
     repair_pairings: bool = True
     pairing_beam_rad: float = 0.1
     pairing_rcs_span_slope: float = pairing.PairingSettings.rcs_span_slope
     pairing_sigma_db: float = pairing.PairingSettings.sigma_db
-    pairing_z_reject: float = pairing.PairingSettings.z_reject
+    pairing_min_odds: float = pairing.PairingSettings.min_odds
     pairing_z_accept: float = pairing.PairingSettings.z_accept
+    pairing_fix_sigma_db: float = pairing.PairingSettings.fix_sigma_db
     coast_after_s: float = 1.5
     delete_after_s: float = 5.0
     #: the longest a track predicted outside every sensor's coverage coasts through the
@@ -279,7 +283,8 @@ class TrackerSettings:
     @property
     def pairing(self) -> pairing.PairingSettings:
         return pairing.PairingSettings(self.pairing_rcs_span_slope, self.pairing_sigma_db,
-                                       self.pairing_z_reject, self.pairing_z_accept)
+                                       self.pairing_min_odds, self.pairing_z_accept,
+                                       self.pairing_fix_sigma_db)
 
     @property
     def camera_floor(self) -> np.ndarray:
@@ -538,13 +543,17 @@ class Tracker:
             pairs, doa_fits, angle = self._associate_radar(live, meas, res, cued)
         for i, j in pairs:
             self._fuse_radar(live[i], meas[j], res, cued=live[i] is cued)
+        exchanged = self._exchange(live, meas, pairs, doa_fits, angle, res) if (
+            st.repair_pairings) else []
+        pairs = pairs + [(i, j) for i, _, j in exchanged]
         taken = {j for _, j in pairs}
         started = 0
         for j, m in enumerate(meas):
             if j not in taken and m.z_doa is not None and not doa_fits[:, j].any():
                 self._start_from_radar(res, m)
                 started += 1
-        if cued is not None and all(live[i] is not cued for i, _ in pairs):
+        if cued is not None and all(live[i] is not cued for i, _ in pairs) and all(
+                live[k] is not cued for _, k, _ in exchanged):
             self._missed(cued, res, seen_nothing=not meas)
         if st.repair_pairings:
             self._repair_pairings(res.t_s, res.own)
@@ -607,35 +616,99 @@ class Tracker:
                 self.boresight.offer(res.t_s, tr.camera_looks, m.z_doa,
                                      m.r_doa - self.settings.doa_floor, res.own.bearing_frame)
 
+    def _sized(self, tr: Track) -> bool:
+        """The camera holds ``tr`` and has measured its size (the pairing test's image)."""
+        return "camera" in tr.sources and math.isfinite(tr.size_db)
+
+    @staticmethod
+    def _range_of(tr: Track, t: float, own: OwnshipState) -> float:
+        """The track's predicted range at ``t`` (m)."""
+        x, _ = tr.filter.predicted(max(t, tr.filter.t))
+        return float(np.linalg.norm(x[POS] - own.position_ned_m))
+
+    def _in_one_beam(self, a: Track, b: Track, t: float, own: OwnshipState) -> bool:
+        """The two tracks' predicted lines of sight lie within ``pairing_beam_rad``."""
+        ra, rb = (tr.filter.predicted(max(t, tr.filter.t))[0][POS] - own.position_ned_m
+                  for tr in (a, b))
+        na, nb = float(np.linalg.norm(ra)), float(np.linalg.norm(rb))
+        return min(na, nb) > 0 and float(np.arccos(np.clip(ra @ rb / (na * nb), -1.0, 1.0))
+                                         ) <= self.settings.pairing_beam_rad
+
+    def _hand_range(self, giver: Track, taker: Track, t: float, own: OwnshipState) -> None:
+        """``taker`` (a bank) takes ``giver``'s predicted range and rate, with that
+        prediction's covariance, as one fix."""
+        x, p = giver.filter.predicted(max(t, giver.filter.t))
+        z, s = predicted_measurement(x, p, RANGE_RATE, own)
+        taker.filter.add(Measurement(max(t, taker.filter.t), z, s, RANGE_RATE, own, "radar"))
+
     def _repair_pairings(self, t: float, own: OwnshipState) -> None:
         """Two camera-held ranged tracks in one beam (``pairing_beam_rad``) that hold each
         other's ranges (:func:`fusion.pairing.should_swap` on their sizes, echo strengths
         and ranges) swap them: each becomes a bank along its own bearing and takes the
-        other's predicted range and rate, with that prediction's covariance, as one fix.
-        After a swap the pairing fits, so the test does not swap it back."""
-        st = self.settings
-        held = []
-        for tr in self.live():
-            if (tr.filter.has_range and "camera" in tr.sources and math.isfinite(tr.size_db)
-                    and math.isfinite(tr.snr_at_km) and tr.snr_at_km > 0):
-                x, p = tr.filter.predicted(max(t, tr.filter.t))
-                held.append((tr, x, p, x[POS] - own.position_ned_m))
-        for (a, xa, pa, ra), (b, xb, pb, rb) in itertools.combinations(held, 2):
-            na, nb = float(np.linalg.norm(ra)), float(np.linalg.norm(rb))
-            if min(na, nb) <= 0:
-                continue
-            if float(np.arccos(np.clip(ra @ rb / (na * nb), -1.0, 1.0))) > st.pairing_beam_rad:
+        other's predicted range and rate as one fix. After a swap the pairing fits, so the
+        test does not swap it back."""
+        held = [tr for tr in self.live() if tr.filter.has_range and self._sized(tr)
+                and math.isfinite(tr.snr_at_km) and tr.snr_at_km > 0]
+        for a, b in itertools.combinations(held, 2):
+            if not self._in_one_beam(a, b, t, own):
                 continue
             if pairing.should_swap((a.size_db, b.size_db),
                                    (10 * math.log10(a.snr_at_km), 10 * math.log10(b.snr_at_km)),
-                                   (na, nb), st.pairing):
-                za, sa = predicted_measurement(xa, pa, RANGE_RATE, own)
-                zb, sb = predicted_measurement(xb, pb, RANGE_RATE, own)
-                for tr, z, s in ((a, zb, sb), (b, za, sa)):
+                                   (self._range_of(a, t, own), self._range_of(b, t, own)),
+                                   self.settings.pairing):
+                old_a, old_b = copy.copy(a), copy.copy(b)
+                for tr in (a, b):
                     self._drop_range(tr, t, own)
-                    tr.filter.add(Measurement(max(t, tr.filter.t), z, s, RANGE_RATE, own,
-                                              "radar"))
-                a.snr_at_km, b.snr_at_km = b.snr_at_km, a.snr_at_km
+                self._hand_range(old_b, a, t, own)
+                self._hand_range(old_a, b, t, own)
+                a.snr_at_km, b.snr_at_km = old_b.snr_at_km, old_a.snr_at_km
+
+    def _exchange(self, live, meas, pairs, doa_fits: np.ndarray, angle: np.ndarray,
+                  res: RadarResult) -> list[tuple[int, int, int]]:
+        """A detection of the dwell that no track took though its DoA fits an unpaired
+        ranged track (the outlier rule refused it) and another unpaired camera track in
+        that track's beam, unranged or holding the same range (two tracks on one echo):
+        when :func:`fusion.pairing.should_exchange` says the ranged track's image is the
+        fix's and the other's its echo, the ranged track takes the fix (a bank along its
+        bearing first) and the other keeps or takes its old range. The fix counts as the
+        holder's own (the size-echo test ties it to its image, which is what a borrowed
+        range lacks); a range keeps its proof, borrowed or borne out, whoever holds it.
+        The ``(holder, other, detection)`` triples so exchanged."""
+        t, own = res.t_s, res.own
+        done: list[tuple[int, int, int]] = []
+        busy = {i for i, _ in pairs}
+        taken = {j for _, j in pairs}
+        for j, m in enumerate(meas):
+            if j in taken or m.z_doa is None or not math.isfinite(m.snr_db):
+                continue
+            fits = sorted((i for i in np.flatnonzero(doa_fits[:, j])
+                           if i not in busy and self._sized(live[i])), key=lambda i: angle[i, j])
+            r_fix = float(m.z_rr[0])
+            fix_db = m.snr_db + 40.0 * math.log10(r_fix / 1000.0)
+            for ia, ib in itertools.permutations(fits, 2):
+                a, b = live[ia], live[ib]
+                if not (a.filter.has_range and math.isfinite(a.snr_at_km) and a.snr_at_km > 0):
+                    continue
+                r_a = self._range_of(a, t, own)
+                if b.filter.has_range and abs(self._range_of(b, t, own) - r_a) > (
+                        pairing.MIN_RANGE_FRAC * r_a):
+                    continue
+                if not (self._in_one_beam(a, b, t, own) and pairing.should_exchange(
+                        (a.size_db, b.size_db), (10 * math.log10(a.snr_at_km), fix_db),
+                        (r_a, r_fix), self.settings.pairing)):
+                    continue
+                old_a = copy.copy(a)
+                self._drop_range(a, t, own)
+                self._fuse_radar(a, m, res, cued=True)
+                if not b.filter.has_range:
+                    self._hand_range(old_a, b, t, own)
+                    b.snr_at_km = old_a.snr_at_km
+                    b.range_unproven = old_a.range_unproven
+                    b.last_radar_t = max(b.last_radar_t, t)
+                busy |= {ia, ib}
+                done.append((ia, ib, j))
+                break
+        return done
 
     def _missed(self, tr: Track, res: RadarResult, seen_nothing: bool) -> None:
         """The cued track got nothing from its dwell."""
@@ -680,6 +753,7 @@ class Tracker:
         tr.miss_evidence = 0.0
         tr.radar_tries = 0
         tr.range_unproven = False
+        tr.snr_at_km = math.nan  # the echoes were of the range now given up
 
     def _start_from_radar(self, res: RadarResult, m: RadarMeasurement) -> None:
         pos, cov = position_fix(res.own, float(m.z_rr[0]), float(np.sqrt(m.r_rr[0, 0])),

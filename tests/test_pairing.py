@@ -9,7 +9,13 @@ from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, Tracker, TrackerSettings
 from fusion.models import OwnshipState, hx_bearing, hx_range_rate
-from fusion.pairing import MIN_RANGE_FRAC, PairingSettings, pairing_misfits, should_swap
+from fusion.pairing import (
+    MIN_RANGE_FRAC,
+    PairingSettings,
+    pairing_misfits,
+    should_exchange,
+    should_swap,
+)
 from fusion.tracker import SIZE_MEMORY, SNR_MEMORY
 from sim.encounters import KINDS, EncounterSettings
 from vision import CameraDetection
@@ -63,6 +69,10 @@ def test_the_models_slope_and_spread_are_the_fit_over_the_encounter_kinds():
     assert worst == pytest.approx(1.2, abs=0.1)
     assert st.sigma_db == pytest.approx(math.sqrt(spread**2 + echo_db**2 + 1.0 + worst**2),
                                         abs=0.15)
+    one_fix_db = float(np.std(10 * np.log10(rng.exponential(size=200_000))))
+    assert one_fix_db == pytest.approx(5.57, abs=0.05)  # pi / sqrt(6) nepers, in dB
+    assert st.fix_sigma_db == pytest.approx(
+        math.sqrt(spread**2 + one_fix_db**2 + 1.0 + worst**2), abs=0.15)
 
 
 def test_the_misfits_are_those_of_the_physical_spans_and_rcs():
@@ -87,8 +97,8 @@ def test_the_misfits_are_those_of_the_physical_spans_and_rcs():
 def test_monte_carlo_wrong_pairings_of_a_drone_and_an_aircraft_are_repaired_and_right_ones_kept():
     """Pairs of intruders drawn from the encounter kinds at 200-2500 m, measured with the
     errors ``sigma_db`` allows for: a right pairing is swapped in under 0.5 % of draws (the
-    model says 0.27 % at most, ``P(|N| > z_reject)``), a drone and an aircraft (VTOL,
-    helicopter) holding each other's ranges are swapped back in over 85 %."""
+    model says 0.7 % at most, at the worst separation, fusion.pairing), a drone and an
+    aircraft (VTOL, helicopter) holding each other's ranges are swapped back in over 85 %."""
     rng = np.random.default_rng(3)
     names, st = list(KINDS), PairingSettings()
     counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
@@ -112,6 +122,38 @@ def test_monte_carlo_wrong_pairings_of_a_drone_and_an_aircraft_are_repaired_and_
     assert repaired / n > 0.85
 
 
+def test_monte_carlo_exchanges_of_one_fix_repair_wrong_pairings_and_keep_right_ones():
+    """As above, but the second track unranged and its echo one fix (a Swerling 1 draw, the
+    SNR estimate's 1 dB on top): a ranged track holding its own echo and range is made to
+    trade them for another's fix in under 1 % of draws (the model: 0.7 % at the worst
+    separation; 0.6 % measured on the alike kinds), and a
+    drone and an aircraft holding each other's are put right by 80 % of single fixes
+    (each later dwell that brings the fix tries again)."""
+    rng = np.random.default_rng(4)
+    names, st = list(KINDS), PairingSettings()
+    counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
+    for _ in range(6000):
+        k1, k2 = rng.choice(names, 2)
+        (rcs1, span1), (rcs2, span2) = [(rng.uniform(*KINDS[k].rcs_m2),
+                                         rng.uniform(*KINDS[k].span_m)) for k in (k1, k2)]
+        r1, r2 = rng.uniform(200, 2500, 2)
+        if abs(r1 - r2) <= MIN_RANGE_FRAC * max(r1, r2):
+            continue
+        size = tuple(20 * math.log10(s * FOCAL_PX / r) + rng.normal(0, 0.8)
+                     for s, r in ((span1, r1), (span2, r2)))
+        mean = tuple(10 * math.log10(x) + rng.normal(0, 1.9) for x in (rcs1, rcs2))
+        one = tuple(10 * math.log10(x * rng.exponential()) + rng.normal(0, 1.0)
+                    for x in (rcs1, rcs2))
+        c = counts["mixed" if ("drone" in k1) != ("drone" in k2) else "alike"]
+        c[0] += 1
+        c[1] += should_exchange(size, (mean[0], one[1]), (r1, r2), st)
+        c[2] += should_exchange(size, (mean[1], one[0]), (r2, r1), st)
+    for n, false_exchanges, _ in counts.values():
+        assert false_exchanges / n < 0.01
+    n, _, repaired = counts["mixed"]
+    assert repaired / n > 0.8
+
+
 def test_sizes_that_say_nothing_of_the_echoes_swap_nothing():
     """Every intruder with the scenario's default 2 m span, RCS 0.01 and 10 m^2: the
     likelihood ratio favours swapping a right pairing, but the swapped one fits no better
@@ -126,10 +168,10 @@ def test_sizes_that_say_nothing_of_the_echoes_swap_nothing():
     assert not should_swap(size, echo, (1000.0, 1050.0), st)  # ranges alike: nothing to swap
 
 
-@pytest.mark.parametrize("kwargs", [{"z_accept": 3.0, "z_reject": 3.0}, {"sigma_db": 0.0},
+@pytest.mark.parametrize("kwargs", [{"min_odds": 1.0}, {"z_accept": -1.0}, {"sigma_db": 0.0},
                                     {"rcs_span_slope": math.nan}])
 def test_bad_pairing_settings_are_refused_by_name(kwargs):
-    with pytest.raises(ValueError, match="z_accept|sigma_db|rcs_span_slope"):
+    with pytest.raises(ValueError, match="min_odds|z_accept|sigma_db|rcs_span_slope"):
         PairingSettings(**kwargs)
     tracker_kwargs = {f"pairing_{k}": v for k, v in kwargs.items()}
     with pytest.raises(ValueError, match="pairing_"):
@@ -231,3 +273,53 @@ def test_a_right_pairing_is_never_swapped():
     for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
         assert _range(by[name], t) == pytest.approx(float(np.linalg.norm(_at(x, t)[:3])),
                                                     abs=5.0)
+
+
+def _exchange_case(repair: bool, drone_ranged: bool = False):
+    """Camera tracks of the aircraft and the drone; a dwell cued at the aircraft returns
+    the drone's echo with the aircraft's DoA (its track takes the drone's range; with
+    ``drone_ranged`` the drone's echo also at the drone's DoA, which the drone's track
+    takes: both tracks on one echo), then
+    one cued at the drone returns the aircraft's echo with the aircraft's DoA: the outlier
+    rule refuses it to both (ground-acceptance seeds 19 and 15)."""
+    st = TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
+                         radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0,
+                         repair_pairings=repair)
+    tracker = Tracker(st)
+    for k in range(15):
+        _frame(tracker, k / 15)
+    t = 14 / 15
+    by = {}
+    for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
+        az = hx_bearing(_at(x, t), OWN)[0]
+        by[name] = min(tracker.live(), key=lambda tr: abs(hx_bearing(tr.filter.x, OWN)[0] - az))
+    fix, doa = _echo(DRONE, 0.1, t + 0.5, AIRCRAFT)
+    # with drone_ranged the dwell also sees the drone's echo at the drone's DoA
+    others = (_echo(DRONE, 0.1, t + 0.5, DRONE),) if drone_ranged else ()
+    tracker.process_radar(RadarResult(by["aircraft"].track_id, t + 0.5, OWN, fix, doa, others))
+    assert by["aircraft"].filter.has_range
+    assert by["drone"].filter.has_range == drone_ranged
+    fix, doa = _echo(AIRCRAFT, 5.0, t + 1.0, AIRCRAFT)
+    tracker.process_radar(RadarResult(by["drone"].track_id, t + 1.0, OWN, fix, doa))
+    return by, t + 1.0
+
+
+@pytest.mark.parametrize("drone_ranged", [False, True])
+def test_a_refused_fix_is_exchanged_between_a_ranged_track_and_another_in_its_beam(drone_ranged):
+    """Without the repair the aircraft's track keeps the drone's range (and the drone's
+    stays unranged, or keeps the same range); with it, the aircraft's track takes its own
+    echo and the drone's takes or keeps the range the aircraft's held, each within a few
+    metres of its intruder."""
+    by, t = _exchange_case(repair=False, drone_ranged=drone_ranged)
+    assert _range(by["aircraft"], t) == pytest.approx(float(np.linalg.norm(_at(DRONE, t)[:3])),
+                                                      abs=20)
+    assert by["drone"].filter.has_range == drone_ranged
+    by, t = _exchange_case(repair=True, drone_ranged=drone_ranged)
+    assert by["aircraft"].filter.has_range and by["drone"].filter.has_range
+    # the fix counts as the aircraft's own; a range keeps its proof: the aircraft's own
+    # dwell bore out the range the drone takes, the drone's kept range was borrowed
+    assert not by["aircraft"].range_unproven
+    assert by["drone"].range_unproven == drone_ranged
+    for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
+        assert _range(by[name], t) == pytest.approx(float(np.linalg.norm(_at(x, t)[:3])),
+                                                    abs=5.0), name
