@@ -94,15 +94,13 @@ def test_the_misfits_are_those_of_the_physical_spans_and_rcs():
         assert got == pytest.approx((e(0, 0) - e(1, 1), e(0, 1) - e(1, 0)), abs=1e-9)
 
 
-def test_monte_carlo_wrong_pairings_of_a_drone_and_an_aircraft_are_repaired_and_right_ones_kept():
-    """Pairs of intruders drawn from the encounter kinds at 200-2500 m, measured with the
-    errors ``sigma_db`` allows for: a right pairing is swapped in under 0.5 % of draws (the
-    model says 0.7 % at most, at the worst separation, fusion.pairing), a drone and an
-    aircraft (VTOL, helicopter) holding each other's ranges are swapped back in over 85 %."""
-    rng = np.random.default_rng(3)
-    names, st = list(KINDS), PairingSettings()
-    counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
-    for _ in range(6000):
+def _kind_pairs(rng, n=6000):
+    """Two intruders drawn from the encounter kinds at 200-2500 m (ranges at least
+    ``MIN_RANGE_FRAC`` apart): whether one is a drone and the other not, their camera
+    sizes (``20 log10`` px, with the 0.8 dB of a whole-pixel box averaged), their RCS
+    (m^2) and ranges (m)."""
+    names = list(KINDS)
+    for _ in range(n):
         k1, k2 = rng.choice(names, 2)
         (rcs1, span1), (rcs2, span2) = [(rng.uniform(*KINDS[k].rcs_m2),
                                          rng.uniform(*KINDS[k].span_m)) for k in (k1, k2)]
@@ -111,8 +109,19 @@ def test_monte_carlo_wrong_pairings_of_a_drone_and_an_aircraft_are_repaired_and_
             continue
         size = tuple(20 * math.log10(s * FOCAL_PX / r) + rng.normal(0, 0.8)
                      for s, r in ((span1, r1), (span2, r2)))
+        yield ("drone" in k1) != ("drone" in k2), size, (rcs1, rcs2), (r1, r2)
+
+
+def test_monte_carlo_wrong_pairings_of_a_drone_and_an_aircraft_are_repaired_and_right_ones_kept():
+    """Pairs of intruders drawn from the encounter kinds at 200-2500 m, measured with the
+    errors ``sigma_db`` allows for: a right pairing is swapped in under 0.5 % of draws (the
+    model says 0.7 % at most, at the worst separation, fusion.pairing), a drone and an
+    aircraft (VTOL, helicopter) holding each other's ranges are swapped back in over 85 %."""
+    rng, st = np.random.default_rng(3), PairingSettings()
+    counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
+    for mixed, size, (rcs1, rcs2), (r1, r2) in _kind_pairs(rng):
         echo = tuple(10 * math.log10(x) + rng.normal(0, 1.9) for x in (rcs1, rcs2))
-        c = counts["mixed" if ("drone" in k1) != ("drone" in k2) else "alike"]
+        c = counts["mixed" if mixed else "alike"]
         c[0] += 1
         c[1] += should_swap(size, echo, (r1, r2), st)
         c[2] += should_swap(size, echo[::-1], (r2, r1), st)
@@ -129,22 +138,13 @@ def test_monte_carlo_exchanges_of_one_fix_repair_wrong_pairings_and_keep_right_o
     separation; 0.6 % measured on the alike kinds), and a
     drone and an aircraft holding each other's are put right by 80 % of single fixes
     (each later dwell that brings the fix tries again)."""
-    rng = np.random.default_rng(4)
-    names, st = list(KINDS), PairingSettings()
+    rng, st = np.random.default_rng(4), PairingSettings()
     counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
-    for _ in range(6000):
-        k1, k2 = rng.choice(names, 2)
-        (rcs1, span1), (rcs2, span2) = [(rng.uniform(*KINDS[k].rcs_m2),
-                                         rng.uniform(*KINDS[k].span_m)) for k in (k1, k2)]
-        r1, r2 = rng.uniform(200, 2500, 2)
-        if abs(r1 - r2) <= MIN_RANGE_FRAC * max(r1, r2):
-            continue
-        size = tuple(20 * math.log10(s * FOCAL_PX / r) + rng.normal(0, 0.8)
-                     for s, r in ((span1, r1), (span2, r2)))
+    for mixed, size, (rcs1, rcs2), (r1, r2) in _kind_pairs(rng):
         mean = tuple(10 * math.log10(x) + rng.normal(0, 1.9) for x in (rcs1, rcs2))
         one = tuple(10 * math.log10(x * rng.exponential()) + rng.normal(0, 1.0)
                     for x in (rcs1, rcs2))
-        c = counts["mixed" if ("drone" in k1) != ("drone" in k2) else "alike"]
+        c = counts["mixed" if mixed else "alike"]
         c[0] += 1
         c[1] += should_exchange(size, (mean[0], one[1]), (r1, r2), st)
         c[2] += should_exchange(size, (mean[1], one[0]), (r2, r1), st)
