@@ -17,9 +17,12 @@ DoA, range and rate fit that track, so a fix from another target in the beam goe
 target's track. A detection with a DoA that no track's DoA gate takes starts a track of
 its own (a target the camera has not picked up); one whose DoA fits a track but whose range
 or rate does not is an outlier and is dropped, even when a vaguer track elsewhere would
-take it. For the cued track a dwell that saw nothing is negative information: a bank is
-re-weighted by the radar's probability of missing a target at each of its ranges inside
-the window the dwell searched. A bank ranged by a dwell cued at another track has an
+take it, unless the camera sizes and echo strengths of that track and another camera track
+in its beam say the two hold each other's echoes (:mod:`fusion.pairing`: the fix is then
+exchanged, as two ranged tracks holding each other's ranges are swapped). For the cued
+track a dwell that saw nothing is negative information: a bank is re-weighted by the
+radar's probability of missing a target at each of its ranges inside the window the dwell
+searched. A bank ranged by a dwell cued at another track has an
 unproven range: two bearing-only tracks a few degrees apart both take such a fix (their
 ranges unknown, the DoA's error as large as their separation), and the one its DoA falls
 nearer may not be its origin. Until a dwell cued at the track itself brings it a fix, that
