@@ -208,10 +208,9 @@ def _echo(x, rcs_m2, t, doa_of_state):
     return fix, doa_of(_at(doa_of_state, t), OWN)
 
 
-def _two_tracks(repair: bool, wrong: bool):
-    """Camera tracks of the aircraft and the drone, then one dwell cued at each: with
-    ``wrong`` the aircraft's returns the drone's echo and the drone's the aircraft's, each
-    with the DoA of the track it was cued at."""
+def _camera_tracks(repair: bool):
+    """A tracker (ideal installation) that has seen one second of camera frames of the
+    aircraft and the drone; its tracks by name and the last frame's time."""
     st = TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
                          radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0,
                          repair_pairings=repair)
@@ -223,6 +222,14 @@ def _two_tracks(repair: bool, wrong: bool):
     for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
         az = hx_bearing(_at(x, t), OWN)[0]
         by[name] = min(tracker.live(), key=lambda tr: abs(hx_bearing(tr.filter.x, OWN)[0] - az))
+    return tracker, by, t
+
+
+def _two_tracks(repair: bool, wrong: bool):
+    """Camera tracks of the aircraft and the drone, then one dwell cued at each: with
+    ``wrong`` the aircraft's returns the drone's echo and the drone's the aircraft's, each
+    with the DoA of the track it was cued at."""
+    tracker, by, t = _camera_tracks(repair)
     assert by["aircraft"] is not by["drone"]
     echoes = {"aircraft": (AIRCRAFT, 5.0), "drone": (DRONE, 0.1)}
     for k, (name, other) in enumerate((("aircraft", "drone"), ("drone", "aircraft"))):
@@ -282,17 +289,7 @@ def _exchange_case(repair: bool, drone_ranged: bool = False):
     takes: both tracks on one echo), then
     one cued at the drone returns the aircraft's echo with the aircraft's DoA: the outlier
     rule refuses it to both (ground-acceptance seeds 19 and 15)."""
-    st = TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
-                         radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0,
-                         repair_pairings=repair)
-    tracker = Tracker(st)
-    for k in range(15):
-        _frame(tracker, k / 15)
-    t = 14 / 15
-    by = {}
-    for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
-        az = hx_bearing(_at(x, t), OWN)[0]
-        by[name] = min(tracker.live(), key=lambda tr: abs(hx_bearing(tr.filter.x, OWN)[0] - az))
+    tracker, by, t = _camera_tracks(repair)
     fix, doa = _echo(DRONE, 0.1, t + 0.5, AIRCRAFT)
     # with drone_ranged the dwell also sees the drone's echo at the drone's DoA
     others = (_echo(DRONE, 0.1, t + 0.5, DRONE),) if drone_ranged else ()
