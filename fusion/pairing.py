@@ -44,7 +44,8 @@ acceptance seeds 15 and 19: the aircraft's track held the drone's range, and the
 own dwells brought the aircraft's echo, dropped as an outlier of the aircraft's track, so
 neither track was ever put right). The two hypotheses again pair two echoes with two
 images: the ranged track's own echo and range with it and the fix with the unranged one,
-or the other way round (:func:`should_exchange`). The fix's echo is one draw: a Swerling 1
+or the other way round (:func:`exchange_verdict`; where the first is the likelier by the
+same odds, the fix goes to the other track). The fix's echo is one draw: a Swerling 1
 SNR spreads 5.6 dB in dB (``10 log10`` of an exponential), not the 1.6 dB of a moving
 mean, so that residual's sigma is ``fix_sigma_db``, 6.4 dB.
 """
@@ -102,23 +103,32 @@ def should_swap(size_db: tuple[float, float], echo_at_km_db: tuple[float, float]
                                   st.sigma_db * math.sqrt(2.0))
 
 
-def should_exchange(size_db: tuple[float, float], echo_at_km_db: tuple[float, float],
-                    range_m: tuple[float, float], st: PairingSettings) -> bool:
-    """Whether a ranged track (index 0: its size, its fixes' echo, its range) and an
-    unranged one in its beam (index 1: its size, one fix's echo and range) hold each
-    other's: the ranged one should take the fix and the unranged one the range (module
-    docstring; the fix's residual has ``fix_sigma_db``)."""
-    return _rejected_and_accepted(size_db, echo_at_km_db, range_m, st,
-                                  math.hypot(st.sigma_db, st.fix_sigma_db))
+def exchange_verdict(size_db: tuple[float, float], echo_at_km_db: tuple[float, float],
+                     range_m: tuple[float, float], st: PairingSettings) -> int:
+    """A ranged track (index 0: its size, its fixes' echo, its range) and another in its
+    beam (index 1: its size, one fix's echo and range): 1 if they hold each other's (the
+    ranged one should take the fix, the other its range), -1 if the fix is the other's
+    (that pairing ``min_odds`` times likelier and plausible in the same way), 0 if the
+    sizes and echoes cannot tell (module docstring; the fix's residual has
+    ``fix_sigma_db``)."""
+    scale = math.hypot(st.sigma_db, st.fix_sigma_db)
+    if _rejected_and_accepted(size_db, echo_at_km_db, range_m, st, scale):
+        return 1
+    if _rejected_and_accepted(size_db, echo_at_km_db, range_m, st, scale, swapped=True):
+        return -1
+    return 0
 
 
 def _rejected_and_accepted(size_db, echo_at_km_db, range_m, st: PairingSettings,
-                           scale: float) -> bool:
-    """The swapped pairing ``min_odds`` times likelier than the current one and within
-    ``z_accept`` of ``scale`` (the sigma of the difference of the two residuals)."""
+                           scale: float, swapped: bool = False) -> bool:
+    """The swapped pairing (with ``swapped``: the current one) ``min_odds`` times likelier
+    than the other and within ``z_accept`` of ``scale`` (the sigma of the difference of the
+    two residuals)."""
     if abs(range_m[0] - range_m[1]) <= MIN_RANGE_FRAC * max(range_m):
         return False
-    current, swapped = pairing_misfits(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
-    return (current**2 - swapped**2 > 2.0 * math.log(st.min_odds) * scale**2
-            and abs(swapped) < st.z_accept * scale)
+    current, other = pairing_misfits(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
+    if swapped:
+        current, other = other, current
+    return (current**2 - other**2 > 2.0 * math.log(st.min_odds) * scale**2
+            and abs(other) < st.z_accept * scale)
 

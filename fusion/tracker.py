@@ -539,24 +539,23 @@ class Tracker:
         meas = [RadarMeasurement.of(f, d, st.range_floor_m, st.rate_floor_mps, st.doa_floor)
                 for f, d in res.detections]
         live = self.live()
-        pairs, doa_fits, angle = self._associate_radar(live, meas, res, cued)
+        pairs, doa_fits, angle, cost = self._associate_radar(live, meas, res, cued)
         if (cued is not None and cued.range_unproven and self._searched_its_range(cued, res)
                 and not self._own_echo(cued, live, pairs, doa_fits, angle)):
             self._drop_range(cued, res.t_s, res.own)  # its own look refuted it
-            pairs, doa_fits, angle = self._associate_radar(live, meas, res, cued)
+            pairs, doa_fits, angle, cost = self._associate_radar(live, meas, res, cued)
         for i, j in pairs:
             self._fuse_radar(live[i], meas[j], res, cued=live[i] is cued)
-        exchanged = self._exchange(live, meas, pairs, doa_fits, angle, res) if (
-            st.repair_pairings) else []
-        pairs = pairs + [(i, j) for i, _, j in exchanged]
+        exchanged, spared = self._exchange(live, meas, pairs, doa_fits, angle, cost,
+                                           res) if st.repair_pairings else ([], set())
+        pairs = pairs + exchanged
         taken = {j for _, j in pairs}
         started = 0
         for j, m in enumerate(meas):
             if j not in taken and m.z_doa is not None and not doa_fits[:, j].any():
                 self._start_from_radar(res, m)
                 started += 1
-        if cued is not None and all(live[i] is not cued for i, _ in pairs) and all(
-                live[k] is not cued for _, k, _ in exchanged):
+        if cued is not None and all(live[i] is not cued for i in {i for i, _ in pairs} | spared):
             self._missed(cued, res, seen_nothing=not meas)
         if st.repair_pairings:
             self._repair_pairings(res.t_s, res.own)
@@ -583,15 +582,16 @@ class Tracker:
         return False
 
     def _associate_radar(self, live, meas, res: RadarResult, cued):
-        """The ``(track, detection)`` pairs of a dwell, which DoA fits which track, and the
-        angles between the DoAs and the tracks' bearings (:func:`association.radar_costs`)."""
+        """The ``(track, detection)`` pairs of a dwell, which DoA fits which track, the
+        angles between the DoAs and the tracks' bearings and the costs
+        (:func:`association.radar_costs`)."""
         st = self.settings
         cost, doa_fits, angle = association.radar_costs(live, meas, res.own, res.t_s, cued,
                                                         st.doa_gate_chi2, st.radar_gate_chi2,
                                                         st.bank_gate_chi2, st.cross_sensor_cov,
                                                         st.bank_gate_range_frac)
         return association.drop_outliers(association.assign(cost), cost, doa_fits,
-                                         angle), doa_fits, angle
+                                         angle), doa_fits, angle, cost
 
     def _fuse_radar(self, tr: Track, m: RadarMeasurement, res: RadarResult,
                     cued: bool) -> None:
@@ -667,18 +667,21 @@ class Tracker:
                 a.snr_at_km, b.snr_at_km = old_b.snr_at_km, old_a.snr_at_km
 
     def _exchange(self, live, meas, pairs, doa_fits: np.ndarray, angle: np.ndarray,
-                  res: RadarResult) -> list[tuple[int, int, int]]:
+                  cost: np.ndarray, res: RadarResult) -> tuple[list[tuple[int, int]], set]:
         """A detection of the dwell that no track took though its DoA fits an unpaired
         ranged track (the outlier rule refused it) and another unpaired camera track in
-        that track's beam, unranged or holding the same range (two tracks on one echo):
-        when :func:`fusion.pairing.should_exchange` says the ranged track's image is the
-        fix's and the other's its echo, the ranged track takes the fix (a bank along its
-        bearing first) and the other keeps or takes its old range. The fix counts as the
-        holder's own (the size-echo test ties it to its image, which is what a borrowed
+        that track's beam, unranged or holding the same range (two tracks on one echo),
+        goes where :func:`fusion.pairing.exchange_verdict` says. Where the ranged track's
+        image is the fix's and the other's its echo, the ranged track takes the fix (a
+        bank along its bearing first) and the other keeps or takes its old range; where the
+        fix is the unranged track's, it takes it if its gate does. The fix counts as its
+        taker's own (the size-echo test ties it to its image, which is what a borrowed
         range lacks); a range keeps its proof, borrowed or borne out, whoever holds it.
-        The ``(holder, other, detection)`` triples so exchanged."""
+        The ``(track, detection)`` pairs so fused, and the tracks whose ranges were given
+        away (their dwells did not miss)."""
         t, own = res.t_s, res.own
-        done: list[tuple[int, int, int]] = []
+        done: list[tuple[int, int]] = []
+        spared: set[int] = set()
         busy = {i for i, _ in pairs}
         taken = {j for _, j in pairs}
         for j, m in enumerate(meas):
@@ -696,22 +699,30 @@ class Tracker:
                 if b.filter.has_range and abs(self._range_of(b, t, own) - r_a) > (
                         pairing.MIN_RANGE_FRAC * r_a):
                     continue
-                if not (self._in_one_beam(a, b, t, own) and pairing.should_exchange(
-                        (a.size_db, b.size_db), (10 * math.log10(a.snr_at_km), fix_db),
-                        (r_a, r_fix), self.settings.pairing)):
+                if not self._in_one_beam(a, b, t, own):
                     continue
-                old_a = copy.copy(a)
-                self._drop_range(a, t, own)
-                self._fuse_radar(a, m, res, cued=True)
-                if not b.filter.has_range:
-                    self._hand_range(old_a, b, t, own)
-                    b.snr_at_km = old_a.snr_at_km
-                    b.range_unproven = old_a.range_unproven
-                    b.last_radar_t = max(b.last_radar_t, t)
+                verdict = pairing.exchange_verdict(
+                    (a.size_db, b.size_db), (10 * math.log10(a.snr_at_km), fix_db),
+                    (r_a, r_fix), self.settings.pairing)
+                if verdict == 1:
+                    old_a = copy.copy(a)
+                    self._drop_range(a, t, own)
+                    self._fuse_radar(a, m, res, cued=True)
+                    if not b.filter.has_range:
+                        self._hand_range(old_a, b, t, own)
+                        b.snr_at_km = old_a.snr_at_km
+                        b.range_unproven = old_a.range_unproven
+                        b.last_radar_t = max(b.last_radar_t, t)
+                    spared.add(ib)
+                    done.append((ia, j))
+                elif verdict == -1 and not b.filter.has_range and np.isfinite(cost[ib, j]):
+                    self._fuse_radar(b, m, res, cued=True)
+                    done.append((ib, j))
+                else:
+                    continue
                 busy |= {ia, ib}
-                done.append((ia, ib, j))
                 break
-        return done
+        return done, spared
 
     def _missed(self, tr: Track, res: RadarResult, seen_nothing: bool) -> None:
         """The cued track got nothing from its dwell."""

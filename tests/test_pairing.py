@@ -12,8 +12,8 @@ from fusion.models import OwnshipState, hx_bearing, hx_range_rate
 from fusion.pairing import (
     MIN_RANGE_FRAC,
     PairingSettings,
+    exchange_verdict,
     pairing_misfits,
-    should_exchange,
     should_swap,
 )
 from fusion.tracker import SIZE_MEMORY, SNR_MEMORY
@@ -137,21 +137,29 @@ def test_monte_carlo_exchanges_of_one_fix_repair_wrong_pairings_and_keep_right_o
     trade them for another's fix in under 1 % of draws (the model: 0.7 % at the worst
     separation; 0.6 % measured on the alike kinds), and a
     drone and an aircraft holding each other's are put right by 80 % of single fixes
-    (each later dwell that brings the fix tries again)."""
+    (each later dwell that brings the fix tries again). The other verdict, the fix the
+    unranged track's: for a drone and an aircraft rightly paired in over 80 % of fixes, and
+    for a holder whose own echo the fix is in under 1 %."""
     rng, st = np.random.default_rng(4), PairingSettings()
-    counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
+    counts = {"mixed": [0, 0, 0, 0, 0], "alike": [0, 0, 0, 0, 0]}
     for mixed, size, (rcs1, rcs2), (r1, r2) in _kind_pairs(rng):
         mean = tuple(10 * math.log10(x) + rng.normal(0, 1.9) for x in (rcs1, rcs2))
         one = tuple(10 * math.log10(x * rng.exponential()) + rng.normal(0, 1.0)
                     for x in (rcs1, rcs2))
         c = counts["mixed" if mixed else "alike"]
+        right = exchange_verdict(size, (mean[0], one[1]), (r1, r2), st)
+        wrong = exchange_verdict(size, (mean[1], one[0]), (r2, r1), st)
         c[0] += 1
-        c[1] += should_exchange(size, (mean[0], one[1]), (r1, r2), st)
-        c[2] += should_exchange(size, (mean[1], one[0]), (r2, r1), st)
-    for n, false_exchanges, _ in counts.values():
+        c[1] += right == 1  # a right holder made to give its range away
+        c[2] += wrong == 1  # a wrong holder put right
+        c[3] += right == -1  # the fix given to its own track
+        c[4] += wrong == -1  # the holder's own echo given to the other
+    for n, false_exchanges, _, _, false_gifts in counts.values():
         assert false_exchanges / n < 0.01
-    n, _, repaired = counts["mixed"]
+        assert false_gifts / n < 0.01
+    n, _, repaired, given, _ = counts["mixed"]
     assert repaired / n > 0.8
+    assert given / n > 0.8
 
 
 def test_sizes_that_say_nothing_of_the_echoes_swap_nothing():
@@ -320,3 +328,23 @@ def test_a_refused_fix_is_exchanged_between_a_ranged_track_and_another_in_its_be
     for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
         assert _range(by[name], t) == pytest.approx(float(np.linalg.norm(_at(x, t)[:3])),
                                                     abs=5.0), name
+
+
+@pytest.mark.parametrize("repair", [False, True])
+def test_a_refused_fix_goes_to_the_unranged_track_whose_image_fits_it(repair):
+    """The drone's track ranged by its own echo; a dwell cued at the aircraft returns the
+    aircraft's echo with the drone's DoA (ground-acceptance seed 22): the outlier rule
+    refuses it to the drone's track and, without the repair, to the aircraft's as well;
+    with it, the sizes and echoes say the fix is the aircraft's, whose track takes it."""
+    tracker, by, t = _camera_tracks(repair)
+    fix, doa = _echo(DRONE, 0.1, t + 0.5, DRONE)
+    tracker.process_radar(RadarResult(by["drone"].track_id, t + 0.5, OWN, fix, doa))
+    assert by["drone"].filter.has_range and not by["aircraft"].filter.has_range
+    fix, doa = _echo(AIRCRAFT, 5.0, t + 1.0, DRONE)
+    tracker.process_radar(RadarResult(by["aircraft"].track_id, t + 1.0, OWN, fix, doa))
+    assert by["aircraft"].filter.has_range == repair
+    if repair:
+        assert not by["aircraft"].range_unproven
+        for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
+            assert _range(by[name], t + 1.0) == pytest.approx(
+                float(np.linalg.norm(_at(x, t + 1.0)[:3])), abs=5.0), name
