@@ -97,10 +97,10 @@ def pairing_misfits(size_db: tuple[float, float], echo_at_km_db: tuple[float, fl
 
 def should_swap(size_db: tuple[float, float], echo_at_km_db: tuple[float, float],
                 range_m: tuple[float, float], st: PairingSettings) -> bool:
-    """Whether the two tracks hold each other's ranges (module docstring: the current
-    pairing rejected, the swapped one accepted)."""
-    return _rejected_and_accepted(size_db, echo_at_km_db, range_m, st,
-                                  st.sigma_db * math.sqrt(2.0))
+    """Whether the two tracks hold each other's ranges (module docstring: the swapped
+    pairing ``min_odds`` times likelier and itself plausible)."""
+    misfits = _misfits(size_db, echo_at_km_db, range_m, st)
+    return misfits is not None and _likelier(*misfits, st, st.sigma_db * math.sqrt(2.0))
 
 
 def exchange_verdict(size_db: tuple[float, float], echo_at_km_db: tuple[float, float],
@@ -111,24 +111,27 @@ def exchange_verdict(size_db: tuple[float, float], echo_at_km_db: tuple[float, f
     (that pairing ``min_odds`` times likelier and plausible in the same way), 0 if the
     sizes and echoes cannot tell (module docstring; the fix's residual has
     ``fix_sigma_db``)."""
+    misfits = _misfits(size_db, echo_at_km_db, range_m, st)
+    if misfits is None:
+        return 0
+    current, swapped = misfits
     scale = math.hypot(st.sigma_db, st.fix_sigma_db)
-    if _rejected_and_accepted(size_db, echo_at_km_db, range_m, st, scale):
+    if _likelier(current, swapped, st, scale):
         return 1
-    if _rejected_and_accepted(size_db, echo_at_km_db, range_m, st, scale, swapped=True):
+    if _likelier(swapped, current, st, scale):
         return -1
     return 0
 
 
-def _rejected_and_accepted(size_db, echo_at_km_db, range_m, st: PairingSettings,
-                           scale: float, swapped: bool = False) -> bool:
-    """The swapped pairing (with ``swapped``: the current one) ``min_odds`` times likelier
-    than the other and within ``z_accept`` of ``scale`` (the sigma of the difference of the
-    two residuals)."""
+def _misfits(size_db, echo_at_km_db, range_m, st: PairingSettings) -> tuple[float, float] | None:
+    """:func:`pairing_misfits` with the model's slope; None for ranges too alike to swap."""
     if abs(range_m[0] - range_m[1]) <= MIN_RANGE_FRAC * max(range_m):
-        return False
-    current, other = pairing_misfits(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
-    if swapped:
-        current, other = other, current
-    return (current**2 - other**2 > 2.0 * math.log(st.min_odds) * scale**2
-            and abs(other) < st.z_accept * scale)
+        return None
+    return pairing_misfits(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
 
+
+def _likelier(worse: float, better: float, st: PairingSettings, scale: float) -> bool:
+    """The pairing of misfit ``better`` ``min_odds`` times likelier than that of ``worse``
+    and within ``z_accept`` of ``scale`` (the sigma of the difference of two residuals)."""
+    return (worse**2 - better**2 > 2.0 * math.log(st.min_odds) * scale**2
+            and abs(better) < st.z_accept * scale)

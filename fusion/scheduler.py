@@ -100,11 +100,19 @@ from radar.dwell import Geometry
 _MIN_RANGE_M = 1e-3
 
 
+def _los_kinematics(xs: np.ndarray, own: OwnshipState):
+    """For states ``xs`` (n, 9), NED: the relative positions and velocities (n, 3), the
+    squared ranges (n,) and the line of sight's angular rate vectors ``w = rel x v_rel /
+    |rel|^2`` (n, 3; rad/s)."""
+    rel = xs[:, POS] - own.position_ned_m
+    vrel = xs[:, VEL] - own.velocity_ned_mps
+    rho2 = np.maximum(np.einsum("ni,ni->n", rel, rel), _MIN_RANGE_M)
+    return rel, vrel, rho2, np.cross(rel, vrel) / rho2[:, None]
+
+
 def _los_rate(x: np.ndarray, own: OwnshipState) -> float:
     """The line of sight's angular rate (rad/s) to state ``x``: ``|rel x v_rel| / |rel|^2``."""
-    rel = x[POS] - own.position_ned_m
-    vrel = x[VEL] - own.velocity_ned_mps
-    return float(np.linalg.norm(np.cross(rel, vrel)) / max(rel @ rel, _MIN_RANGE_M))
+    return float(np.linalg.norm(_los_kinematics(x[None, :], own)[3][0]))
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -138,10 +146,7 @@ def cued_los_rate(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray, own: Owns
 
     ``S_w`` is the mixture's: each component's ``J P J^T`` (first-order propagation through
     ``w``'s Jacobian ``J``) plus the spread of the components' rates."""
-    rel = xs[:, POS] - own.position_ned_m
-    vrel = xs[:, VEL] - own.velocity_ned_mps
-    rho2 = np.maximum(np.einsum("ni,ni->n", rel, rel), _MIN_RANGE_M)
-    w = np.cross(rel, vrel) / rho2[:, None]
+    rel, vrel, rho2, w = _los_kinematics(xs, own)
     jac = np.zeros((len(xs), 3, xs.shape[-1]))
     jac[:, :, POS] = (-_skew(vrel) - 2 * w[:, :, None] * rel[:, None, :]) / rho2[:, None, None]
     jac[:, :, VEL] = _skew(rel) / rho2[:, None, None]

@@ -116,6 +116,16 @@ def _size_px(d) -> float:
     return float(getattr(d, "size_px", 0.0) or 0.0)
 
 
+def _echo_at_km_db(m: RadarMeasurement) -> float:
+    """A fix's SNR carried to 1 km by the radar equation (dB; proportional to the RCS)."""
+    return m.snr_db + 40.0 * math.log10(float(m.z_rr[0]) / 1000.0)
+
+
+def _echo_db(tr: Track) -> float:
+    """``10 log10`` of the track's mean echo at 1 km (``snr_at_km``); nan while unknown."""
+    return 10.0 * math.log10(tr.snr_at_km) if tr.snr_at_km > 0 else math.nan
+
+
 def _note_size(tr: Track, size_px: float) -> None:
     """Fold one frame's apparent size into ``tr.size_db`` (``SIZE_MEMORY``)."""
     if not (math.isfinite(size_px) and size_px > 0):
@@ -606,7 +616,7 @@ class Tracker:
         tr.radar_misses = 0
         tr.miss_evidence = 0.0
         if math.isfinite(m.snr_db):
-            at_km = 10 ** (m.snr_db / 10) * (float(m.z_rr[0]) / 1000.0) ** 4
+            at_km = 10 ** (_echo_at_km_db(m) / 10)
             tr.snr_at_km = at_km if not math.isfinite(tr.snr_at_km) else (
                 tr.snr_at_km + (at_km - tr.snr_at_km) / SNR_MEMORY)
         tr.last_radar_t = max(tr.last_radar_t, res.t_s)
@@ -651,12 +661,12 @@ class Tracker:
         other's predicted range and rate as one fix. After a swap the pairing fits, so the
         test does not swap it back."""
         held = [tr for tr in self.live() if tr.filter.has_range and self._sized(tr)
-                and math.isfinite(tr.snr_at_km) and tr.snr_at_km > 0]
+                and math.isfinite(_echo_db(tr))]
         for a, b in itertools.combinations(held, 2):
             if not self._in_one_beam(a, b, t, own):
                 continue
             if pairing.should_swap((a.size_db, b.size_db),
-                                   (10 * math.log10(a.snr_at_km), 10 * math.log10(b.snr_at_km)),
+                                   (_echo_db(a), _echo_db(b)),
                                    (self._range_of(a, t, own), self._range_of(b, t, own)),
                                    self.settings.pairing):
                 old_a, old_b = copy.copy(a), copy.copy(b)
@@ -689,11 +699,9 @@ class Tracker:
                 continue
             fits = sorted((i for i in np.flatnonzero(doa_fits[:, j])
                            if i not in busy and self._sized(live[i])), key=lambda i: angle[i, j])
-            r_fix = float(m.z_rr[0])
-            fix_db = m.snr_db + 40.0 * math.log10(r_fix / 1000.0)
             for ia, ib in itertools.permutations(fits, 2):
                 a, b = live[ia], live[ib]
-                if not (a.filter.has_range and math.isfinite(a.snr_at_km) and a.snr_at_km > 0):
+                if not (a.filter.has_range and math.isfinite(_echo_db(a))):
                     continue
                 r_a = self._range_of(a, t, own)
                 if b.filter.has_range and abs(self._range_of(b, t, own) - r_a) > (
@@ -702,8 +710,8 @@ class Tracker:
                 if not self._in_one_beam(a, b, t, own):
                     continue
                 verdict = pairing.exchange_verdict(
-                    (a.size_db, b.size_db), (10 * math.log10(a.snr_at_km), fix_db),
-                    (r_a, r_fix), self.settings.pairing)
+                    (a.size_db, b.size_db), (_echo_db(a), _echo_at_km_db(m)),
+                    (r_a, float(m.z_rr[0])), self.settings.pairing)
                 if verdict == 1:
                     old_a = copy.copy(a)
                     self._drop_range(a, t, own)
