@@ -136,8 +136,9 @@ _RANGES = {
     ("alerting", "bands_max_tracks"): (1, 64, True, None),
 }
 #: [tracker] numbers are positive, durations at most an hour, the tracker's history at
-#: most a minute (it bounds each track's memory); except these.
+#: most a minute (it bounds each track's memory); except these, and the signed offsets.
 _UNIT_INTERVAL = {("tracker", "init_score"): True, ("tracker", "switch_rate"): False}
+_SIGNED = {("tracker", "pairing_rcs_span_offset_db")}
 _KEY_SAFE = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
@@ -158,7 +159,9 @@ def _check_fusion(sec: str, obj) -> None:
         for x in (v if isinstance(v, tuple) else (v,)):
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 continue
-            if (sec, f.name) in _UNIT_INTERVAL:
+            if (sec, f.name) in _SIGNED:
+                _check_number(where, x, -1e9, 1e9, True)
+            elif (sec, f.name) in _UNIT_INTERVAL:
                 _check_number(where, x, 0.0, 1.0, _UNIT_INTERVAL[(sec, f.name)])
             elif f.name == "history_s":
                 _check_number(where, x, 0.0, 60.0, False)

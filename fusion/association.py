@@ -13,7 +13,10 @@ same way, each against every live track:
   sharp enough to tell). A fix is an outlier, claimed by no track, when the track whose
   predicted bearing lies nearest its DoA took its DoA but refused its range or rate
   (:func:`drop_outliers`): a vaguer track elsewhere (one coasting for seconds, whose gate
-  spans a wide cone) must not take what the track it points at refused.
+  spans a wide cone) must not take what the track it points at refused, unless the
+  detection's echo and span fit the taker's camera image and not the refuser's by the
+  size-echo model's odds (:mod:`fusion.pairing`: the DoA's error as large as two tracks'
+  separation, the refuser's DoA may be the nearer by chance).
 """
 
 from __future__ import annotations
@@ -84,13 +87,27 @@ def _angle(a, b) -> float:
                                    -1.0, 1.0)))
 
 
-def drop_outliers(pairs, cost: np.ndarray, doa_fits: np.ndarray,
-                  angle: np.ndarray) -> list[tuple[int, int]]:
+def drop_outliers(pairs, cost: np.ndarray, doa_fits: np.ndarray, angle: np.ndarray,
+                  appearance: np.ndarray | None = None,
+                  appearance_margin: float = np.inf) -> list[tuple[int, int]]:
     """The pairs ``(track, detection)`` that stand: a detection whose DoA points nearer
-    another track that took its DoA but refused its range or rate is an outlier."""
-    kept = []
-    for i, j in pairs:
-        nearer = angle[:, j] < angle[i, j]
-        if not np.any(nearer & doa_fits[:, j] & ~np.isfinite(cost[:, j])):
-            kept.append((i, j))
-    return kept
+    another track that took its DoA but refused its range or rate is an outlier, unless
+    its look makes it the taker's over each such track (:func:`rivals`)."""
+    return [(i, j) for i, j in pairs
+            if not rivals(i, j, doa_fits[:, j] & ~np.isfinite(cost[:, j]), angle, appearance,
+                          appearance_margin).any()]
+
+
+def rivals(i: int, j: int, fits: np.ndarray, angle: np.ndarray,
+           appearance: np.ndarray | None = None,
+           appearance_margin: float = np.inf) -> np.ndarray:
+    """Which tracks of ``fits`` (a mask over the tracks) have a predicted bearing nearer
+    detection ``j``'s DoA than track ``i``'s, less those that ``appearance`` (a ``-2 ln``
+    likelihood of each detection's look for each track, inf where it says nothing;
+    :func:`fusion.pairing.echo_cost`) fits worse than ``i`` by more than
+    ``appearance_margin`` (both looks finite: an unsized track is no less likely)."""
+    out = fits & (angle[:, j] < angle[i, j])
+    if appearance is not None and np.isfinite(appearance[i, j]):
+        worse = appearance[:, j] - appearance[i, j]
+        out &= ~(np.isfinite(worse) & (worse > appearance_margin))
+    return out

@@ -15,13 +15,14 @@ echo, a 1.6 m object with 5 m^2.
 
 Model: ``10 log10 RCS = a + b 20 log10 L + e``, ``e ~ N(0, sigma^2)``. ``b`` and the spread
 are the least-squares fit over the encounter model's intruder kinds (sim.encounters
-``KINDS``, drones to light aircraft, uniform in their RCS and span intervals): ``b = 0.74``
+``KINDS``, drones to light aircraft, log-uniform in their RCS and uniform in their span
+intervals, as the generator draws them): ``b = 0.73``
 (a small drone's motors and battery are more RCS per area than an airframe), the spread
-2.5 dB, and ``sigma`` adds the measurements' own: a Swerling 1 echo's SNR averaged over
+2.6 dB, and ``sigma`` adds the measurements' own: a Swerling 1 echo's SNR averaged over
 ``SNR_MEMORY`` fixes (:mod:`fusion.tracker`), 1.6 dB, the SNR estimate's own error, about
 1 dB, and the camera's box in whole pixels averaged over ``SIZE_MEMORY`` frames, 0.3 dB
 at 2-20 px to 1.2 dB at 1.2 px: 3.4 dB, rounded up to 3.5 dB. (With ``b = 1``, RCS
-proportional to area, the spread is 4.1 dB.) The offset ``a`` is unknown (flat prior) and
+proportional to area, the spread is 4.3 dB.) The offset ``a`` is unknown (flat prior) and
 cancels: with residuals ``e_i`` of the two tracks under a pairing (the track's size with
 the range and echo strength it holds), the pairing's log-likelihood is
 ``-(e_1 - e_2)^2 / (4 sigma^2)`` up to a constant. With the camera size measured in
@@ -48,12 +49,49 @@ or the other way round (:func:`exchange_verdict`; where the first is the likelie
 same odds, the fix goes to the other track). The fix's echo is one draw: a Swerling 1
 SNR spreads 5.6 dB in dB (``10 log10`` of an exponential), not the 1.6 dB of a moving
 mean, so that residual's sigma is ``fix_sigma_db``, 6.4 dB.
+
+A lone track with two echoes in its beam has no second image to cancel ``a`` against
+(ground-acceptance seed 19: the head-on's first dwell, 0.2 s into the run, before the
+drone had a track, returned the aircraft's echo and the drone's 1450 m nearer; the DoA
+cannot tell them apart, and the track took the drone's). There the model is used with its
+offset known: ``a`` is the same fit's intercept over the kinds (``rcs_span_offset_db``,
+-6.9 dB m^2 at a 1 m span), and the radar constant ``K`` (the SNR of 1 m^2 at 1 km, the
+link budget's) and the focal length ``f`` (px) turn it into the echo a track's image
+predicts at a detection's range: ``c = K + a - b 20 log10 f``
+(:meth:`SizeEchoPrior.echo_offset_db`), ``e = echo_at_km - b (size + 20 log10 r) - c``,
+sigma ``echo_sigma_db``, 7.0 dB: one fix's 6.4 dB, the SNR estimate's 1.5 dB against the
+clairvoyant SNR (tests/test_range_estimation) and the element pattern's two-way loss,
+which the model leaves out, 2.5 dB at 30 deg off daa24's boresight. (On ground-acceptance
+seeds 19 and 23 the fixes' SNR at 400-2100 m came out 1.1-1.5 dB below the link budget;
+inside 400 m it falls further below, 4 dB at 200-400 m and tens of dB at 30-200 m, the
+drone far below the radar and off its beam: the model holds from ``min_range_m``, 400 m,
+docs/fusion.md.)
+The image's span ``L = s r / f`` at the detection's range is weighed too: ``-2 ln`` of the
+spans' density in ``ln L`` (the kinds' intervals blurred by the camera size's error, with a
+share for what they do not describe; :class:`SizeEchoPrior`), against the bank's own
+log-uniform prior in range (its components' spreads grow with range, which alone favours
+the nearer of two echoes by ``2 ln(r_2 / r_1)``). The association adds both terms, each
+at most ``echo_cost_cap^2``, to each sized track's cost of each detection
+(:func:`echo_cost`): amplitude-aided association in the manner of Lerro and Bar-Shalom
+("Automated tracking with target amplitude information", ACC 1990), the camera's image
+predicting the amplitude. With two tracks and two echoes the echo terms' sums over the two
+pairings differ by the relative test's misfits (the terms in ``c`` cancel); with one track
+they weigh its candidates by the absolute model. A detection the outlier rule would drop
+(:func:`fusion.association.drop_outliers`: its DoA nearer another track that refused its
+range) stands where the terms make it the taker's by ``min_odds`` over that track
+(ground-acceptance seed 22: the head-on's own dwell brought its echo 1170 m off the
+drone's range but with a DoA nearer the drone's bearing, and it was dropped twice before a
+refused fix was exchanged). An object the kinds do not describe (a
+scenario's default 2 m span) is pulled toward the range where its image would be a kind's
+span, by at most the caps against the bank's ``2 ln r``, where two echoes fit it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 #: Two ranges nearer than this fraction of the farther one: swapping them changes nothing.
 MIN_RANGE_FRAC = 0.1
@@ -63,14 +101,21 @@ MIN_RANGE_FRAC = 0.1
 class PairingSettings:
     """The size-echo model and the tests that swap two tracks' ranges (module docstring)."""
 
-    rcs_span_slope: float = 0.74
+    rcs_span_slope: float = 0.73
     sigma_db: float = 3.5
     min_odds: float = 20.0
     z_accept: float = 2.0
     fix_sigma_db: float = 6.4
+    rcs_span_offset_db: float = -6.9
+    echo_sigma_db: float = 7.0
+    echo_cost_cap: float = 3.0
 
     def __post_init__(self) -> None:
-        for key in ("rcs_span_slope", "sigma_db", "min_odds", "z_accept", "fix_sigma_db"):
+        if not (isinstance(self.rcs_span_offset_db, (int, float))
+                and math.isfinite(self.rcs_span_offset_db)):
+            raise ValueError("PairingSettings.rcs_span_offset_db must be a finite number")
+        for key in ("rcs_span_slope", "sigma_db", "min_odds", "z_accept", "fix_sigma_db",
+                    "echo_sigma_db", "echo_cost_cap"):
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"PairingSettings.{key} must be a positive number")
@@ -83,6 +128,91 @@ def residual_db(size_db: float, echo_at_km_db: float, range_m: float, slope: flo
     of camera size ``size_db`` (``20 log10`` px) paired with an echo of ``echo_at_km_db``
     (``10 log10`` of its SNR at 1 km, proportional to its RCS) at ``range_m``."""
     return echo_at_km_db - slope * (size_db + 20.0 * math.log10(range_m))
+
+
+@dataclass(frozen=True)
+class SizeEchoPrior:
+    """What the absolute model needs from the sensors and the world (module docstring): the
+    SNR (dB) of a 1 m^2 echo at 1 km (the radar's link budget), the camera's focal length
+    (px), and the spans of what flies as ``(weight, lo_m, hi_m)`` intervals, each uniform in
+    span, blurred by ``span_blur_ln`` (the camera size's error, in ``ln L``), with
+    ``other_share`` of the mass log-uniform from half the least span to twice the largest
+    (what the intervals do not describe: 2-5 m delivery drones, paramotors). Nearer than
+    ``min_range_m`` the fixes' SNR falls below the link budget (module docstring) and the
+    model says nothing."""
+
+    snr_1m2_at_km_db: float
+    focal_px: float
+    spans_m: tuple[tuple[float, float, float], ...]
+    span_blur_ln: float = 0.25
+    other_share: float = 0.25
+    min_range_m: float = 400.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.snr_1m2_at_km_db) and math.isfinite(self.focal_px)
+                and self.focal_px > 0):
+            raise ValueError("SizeEchoPrior needs a finite SNR and a positive focal length")
+        if not self.spans_m or any(not (w >= 0 and 0 < lo <= hi) for w, lo, hi in self.spans_m
+                                   ) or not sum(w for w, _, _ in self.spans_m) > 0:
+            raise ValueError("SizeEchoPrior.spans_m: (weight >= 0, 0 < lo_m <= hi_m) "
+                             "intervals, not all of weight 0")
+        if not (math.isfinite(self.span_blur_ln) and self.span_blur_ln > 0):
+            raise ValueError("SizeEchoPrior.span_blur_ln must be positive")
+        if not 0 <= self.other_share < 1:
+            raise ValueError("SizeEchoPrior.other_share must be in [0, 1)")
+        if not (math.isfinite(self.min_range_m) and self.min_range_m >= 0):
+            raise ValueError("SizeEchoPrior.min_range_m must be finite and >= 0")
+        object.__setattr__(self, "_grid", _span_log_density(self.spans_m, self.span_blur_ln,
+                                                            self.other_share))
+
+    def echo_offset_db(self, st: PairingSettings) -> float:
+        """``c = K + a - b 20 log10 f`` (module docstring)."""
+        return (self.snr_1m2_at_km_db + st.rcs_span_offset_db
+                - st.rcs_span_slope * 20.0 * math.log10(self.focal_px))
+
+    def span_cost(self, size_db: float, range_m: float, cap: float) -> float:
+        """``-2 ln`` of the spans' density (in ``ln L``) at the span ``L = s r / f`` of an
+        image of ``size_db`` at ``range_m``, against its densest span, at most ``cap^2``."""
+        x, log_p = self._grid
+        ln_span = (size_db / 20.0) * math.log(10.0) + math.log(range_m / self.focal_px)
+        return min(-2.0 * float(np.interp(ln_span, x, log_p, left=-np.inf, right=-np.inf)),
+                   cap**2)
+
+
+def _span_log_density(spans_m, blur: float, other: float) -> tuple[np.ndarray, np.ndarray]:
+    """``ln`` of the mixture's density in ``ln L`` against its peak, on a grid: each
+    interval uniform in ``L`` (density ``L / (hi - lo)`` in ``ln L``) convolved with a normal
+    of ``blur``, and ``other`` of the mass uniform in ``ln L`` from half the least span to
+    twice the largest."""
+    lo = min(lo for _, lo, _ in spans_m)
+    hi = max(hi for _, _, hi in spans_m)
+    x = np.linspace(math.log(lo) - 8 * blur, math.log(hi) + 8 * blur, 2001)
+    dx = x[1] - x[0]
+    total = sum(w for w, _, _ in spans_m)
+    raw = np.zeros_like(x)
+    for w, a, b in spans_m:
+        inside = (x >= math.log(a)) & (x <= math.log(b))
+        raw += (w / total) * np.where(inside, np.exp(x) / max(b - a, 1e-9 * b), 0.0)
+        if b - a <= 1e-9 * b:  # one span: a point mass
+            raw[np.argmin(abs(x - math.log(a)))] += (w / total) / dx
+    k = np.arange(-int(6 * blur / dx), int(6 * blur / dx) + 1) * dx
+    kernel = np.exp(-0.5 * (k / blur) ** 2)
+    p = (1.0 - other) * np.convolve(raw, kernel / kernel.sum(), mode="same")
+    wide = (x >= math.log(lo / 2)) & (x <= math.log(2 * hi))
+    p[wide] += other / math.log(4 * hi / lo)
+    with np.errstate(divide="ignore"):
+        return x, np.log(p / p.max())
+
+
+def echo_cost(size_db: float, echo_at_km_db: float, range_m: float, prior: SizeEchoPrior,
+              st: PairingSettings) -> float:
+    """How badly a detection (its echo at 1 km, its range) fits a track's image of
+    ``size_db`` under the absolute model (module docstring): ``min(e^2 / sigma^2, cap^2)``
+    for its echo and the spans' ``-2 ln`` density (:meth:`SizeEchoPrior.span_cost`) for its
+    span, each at most ``echo_cost_cap^2``."""
+    z = (residual_db(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
+         - prior.echo_offset_db(st)) / st.echo_sigma_db
+    return min(z * z, st.echo_cost_cap**2) + prior.span_cost(size_db, range_m, st.echo_cost_cap)
 
 
 def pairing_misfits(size_db: tuple[float, float], echo_at_km_db: tuple[float, float],

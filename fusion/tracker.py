@@ -14,40 +14,45 @@ Radar dwells (:class:`RadarResult`): every detection of the dwell (one today, se
 the radar reports all its detections over threshold) is offered to every live track, the
 cued one included, through the same gates and assignment: a fix joins a track only if its
 DoA, range and rate fit that track, so a fix from another target in the beam goes to that
-target's track. A detection with a DoA that no track's DoA gate takes starts a track of
-its own (a target the camera has not picked up); one whose DoA fits a track but whose range
-or rate does not is an outlier and is dropped, even when a vaguer track elsewhere would
-take it, unless the camera sizes and echo strengths of that track and another camera track
-in its beam say the two hold each other's echoes (:mod:`fusion.pairing`: the fix is then
-exchanged, as two ranged tracks holding each other's ranges are swapped). For the cued
-track a dwell that saw nothing is negative information: a bank is re-weighted by the
-radar's probability of missing a target at each of its ranges inside the window the dwell
-searched. A bank ranged by a dwell cued at another track has an
-unproven range: two bearing-only tracks a few degrees apart both take such a fix (their
-ranges unknown, the DoA's error as large as their separation), and the one its DoA falls
-nearer may not be its origin. Until a dwell cued at the track itself brings it a fix, that
-range does not confirm it, and the first of its own dwells that searched a window holding
-that range and brings it nothing, or brings it only an echo whose DoA falls nearer another
-track that fits it (the lender's echo seen again, its DoA no better than at the loan, the
-wide beam holding both: enc-1-0035's two aircraft 5 deg apart in elevation, daa24's DoA
-error 3.5 deg there), takes the range away again, the dwell's detections then
-offered afresh (to the bank it is again; an acquisition that searched every range and
-returned a brighter neighbour refutes nothing): a wrong range is undone by the track's own
-next look instead of confirming the track where it is not and making it take its
-neighbour's fixes from then on (busy-sky's head-on, docs/fusion.md). A ranged track whose
-cued dwells bring it nothing has lost its range (it was wrong, or the target manoeuvred
-out of the windows): it becomes a bank along its bearing again, keeps its id, and the
-scheduler acquires it afresh. How many empty dwells that takes depends on how surely each
-should have seen it: each miss adds ``-ln(1 - P_d)`` to the track's evidence that its range
-is wrong (the log-likelihood ratio of a miss: certain if the range is wrong, ``1 - P_d`` if
-right), ``P_d`` that of a Swerling 1 target at the mean SNR of its fixes carried to the
-predicted range by the radar equation (``detection_probability``, :func:`fluctuating_pd`),
-and the range goes after at least
-``range_lost_misses`` misses once the evidence reaches that of as many at ``CONFIDENT_PD``
-(three at 0.9 or more), or after ``range_lost_max_misses``: a 2 km aircraft at the edge of
-the radar's reach (P_d near 0.5) lost its range to three unlucky misses and its velocity
-with it (the copter demo). (Dropping sooner where detection was near certain, two misses
-at 0.99, doubled the encounters' track breaks.)
+target's track. With the size-echo prior (``size_echo``) a camera track's cost of a
+detection adds how badly the detection's echo and span fit the track's image
+(:func:`fusion.pairing.echo_cost`): of two echoes in a lone track's beam it takes the one
+its image predicts, and a detection the outlier rule would drop stands where that fit makes
+it the taker's by ``pairing_min_odds`` over the track that refused it. A detection with a
+DoA that no track's DoA gate takes starts a track of its own (a target the camera has not
+picked up); one whose DoA fits a track but whose range or rate does not is an outlier and is
+dropped, even when a vaguer track elsewhere would take it, unless the camera sizes and echo
+strengths of that track and another camera track in its beam say the two hold each other's
+echoes (:mod:`fusion.pairing`: the fix is then exchanged, as two ranged tracks holding each
+other's ranges are swapped). For the cued track a dwell that saw nothing is negative
+information: a bank is re-weighted by the radar's probability of missing a target at each of
+its ranges inside the window the dwell searched. A bank ranged by a dwell cued at another
+track has an unproven range: two bearing-only tracks a few degrees apart both take such a
+fix (their ranges unknown, the DoA's error as large as their separation), and the one its
+DoA falls nearer may not be its origin. Until a dwell cued at the track itself brings it a
+fix, that range does not confirm it, and the first of its own dwells that searched a window
+holding that range and brings it nothing, or brings it only an echo whose DoA falls nearer
+another track that fits it (the lender's echo seen again, its DoA no better than at the
+loan, the wide beam holding both: enc-1-0035's two aircraft 5 deg apart in elevation,
+daa24's DoA error 3.5 deg there) and whose look does not make it the track's own by
+``pairing_min_odds`` (:func:`fusion.association.rivals`), takes the range away again, the
+dwell's detections then offered afresh (to the bank it is again; an acquisition that
+searched every range and returned a brighter neighbour refutes nothing): a wrong range is
+undone by the track's own next look instead of confirming the track where it is not and
+making it take its neighbour's fixes from then on (busy-sky's head-on, docs/fusion.md). A
+ranged track whose cued dwells bring it nothing has lost its range (it was wrong, or the
+target manoeuvred out of the windows): it becomes a bank along its bearing again, keeps its
+id, and the scheduler acquires it afresh. How many empty dwells that takes depends on how
+surely each should have seen it: each miss adds ``-ln(1 - P_d)`` to the track's evidence
+that its range is wrong (the log-likelihood ratio of a miss: certain if the range is wrong,
+``1 - P_d`` if right), ``P_d`` that of a Swerling 1 target at the mean SNR of its fixes
+carried to the predicted range by the radar equation (``detection_probability``,
+:func:`fluctuating_pd`), and the range goes after at least ``range_lost_misses`` misses once
+the evidence reaches that of as many at ``CONFIDENT_PD`` (three at 0.9 or more), or after
+``range_lost_max_misses``: a 2 km aircraft at the edge of the radar's reach (P_d near 0.5)
+lost its range to three unlucky misses and its velocity with it (the copter demo). (Dropping
+sooner where detection was near certain, two misses at 0.99, doubled the encounters' track
+breaks.)
 
 Bearings (camera and DoA) are in the frame of the ownship state they come with, the
 measuring sensor's mount frame (:attr:`fusion.models.OwnshipState.bearing_frame`). With
@@ -186,6 +191,13 @@ class TrackerSettings:
     pairing_min_odds: float = pairing.PairingSettings.min_odds
     pairing_z_accept: float = pairing.PairingSettings.z_accept
     pairing_fix_sigma_db: float = pairing.PairingSettings.fix_sigma_db
+    pairing_rcs_span_offset_db: float = pairing.PairingSettings.rcs_span_offset_db
+    pairing_echo_sigma_db: float = pairing.PairingSettings.echo_sigma_db
+    pairing_echo_cost_cap: float = pairing.PairingSettings.echo_cost_cap
+    #: a sized track's cost of each radar detection adds how badly the echo fits its image
+    #: (fusion.pairing ``echo_cost``, with the Tracker's ``echo_offset_db``); False: never
+    #: (the tracker before it, for comparisons)
+    size_echo_association: bool = True
     coast_after_s: float = 1.5
     delete_after_s: float = 5.0
     #: the longest a track predicted outside every sensor's coverage coasts through the
@@ -255,8 +267,9 @@ class TrackerSettings:
             raise ValueError("TrackerSettings.bank_gate_range_frac must be finite and >= 0")
         if not isinstance(self.prove_borrowed_ranges, bool):
             raise ValueError("TrackerSettings.prove_borrowed_ranges must be true or false")
-        if not isinstance(self.repair_pairings, bool):
-            raise ValueError("TrackerSettings.repair_pairings must be true or false")
+        for key in ("repair_pairings", "size_echo_association"):
+            if not isinstance(getattr(self, key), bool):
+                raise ValueError(f"TrackerSettings.{key} must be true or false")
         if not (math.isfinite(self.pairing_beam_rad) and self.pairing_beam_rad > 0):
             raise ValueError("TrackerSettings.pairing_beam_rad must be positive")
         try:
@@ -297,7 +310,9 @@ class TrackerSettings:
     def pairing(self) -> pairing.PairingSettings:
         return pairing.PairingSettings(self.pairing_rcs_span_slope, self.pairing_sigma_db,
                                        self.pairing_min_odds, self.pairing_z_accept,
-                                       self.pairing_fix_sigma_db)
+                                       self.pairing_fix_sigma_db,
+                                       self.pairing_rcs_span_offset_db,
+                                       self.pairing_echo_sigma_db, self.pairing_echo_cost_cap)
 
     @property
     def camera_floor(self) -> np.ndarray:
@@ -399,6 +414,10 @@ class Tracker:
     detection_probability: object | None = None
     #: callable(range_m) -> prior weight of a new bank's component at that range
     range_prior: object | None = None
+    #: the radar's link budget, the camera's focal length and the spans of what flies
+    #: (:class:`fusion.pairing.SizeEchoPrior`), by which the association weighs a
+    #: detection's echo and span against a track's image; None: it does not
+    size_echo: pairing.SizeEchoPrior | None = None
     id_prefix: str = "T"  # track ids are the prefix and a four-digit (or longer) number
     tracks: dict = field(default_factory=dict)
     #: the camera's boresight against the radar (``settings.estimate_boresight``), or None
@@ -549,11 +568,11 @@ class Tracker:
         meas = [RadarMeasurement.of(f, d, st.range_floor_m, st.rate_floor_mps, st.doa_floor)
                 for f, d in res.detections]
         live = self.live()
-        pairs, doa_fits, angle, cost = self._associate_radar(live, meas, res, cued)
+        pairs, doa_fits, angle, cost, looks = self._associate_radar(live, meas, res, cued)
         if (cued is not None and cued.range_unproven and self._searched_its_range(cued, res)
-                and not self._own_echo(cued, live, pairs, doa_fits, angle)):
+                and not self._own_echo(cued, live, pairs, doa_fits, angle, looks)):
             self._drop_range(cued, res.t_s, res.own)  # its own look refuted it
-            pairs, doa_fits, angle, cost = self._associate_radar(live, meas, res, cued)
+            pairs, doa_fits, angle, cost, looks = self._associate_radar(live, meas, res, cued)
         for i, j in pairs:
             self._fuse_radar(live[i], meas[j], res, cued=live[i] is cued)
         exchanged, spared = self._exchange(live, meas, pairs, doa_fits, angle, cost,
@@ -582,26 +601,55 @@ class Tracker:
         lo, hi = res.range_window
         return lo <= float(np.linalg.norm(x[:3] - res.own.position_ned_m)) <= hi
 
-    @staticmethod
-    def _own_echo(tr: Track, live, pairs, doa_fits: np.ndarray, angle: np.ndarray) -> bool:
+    def _own_echo(self, tr: Track, live, pairs, doa_fits: np.ndarray, angle: np.ndarray,
+                  looks: np.ndarray | None) -> bool:
         """A detection of the dwell joined ``tr`` and its DoA falls nearer ``tr`` than any
-        other track it fits (module docstring: what proves a borrowed range)."""
+        other track it fits, or its look makes it ``tr``'s over each that it falls nearer
+        (module docstring: what proves a borrowed range)."""
         for i, j in pairs:
             if live[i] is tr:
-                return not np.any((angle[:, j] < angle[i, j]) & doa_fits[:, j])
+                return not association.rivals(i, j, doa_fits[:, j], angle, looks,
+                                              self._odds_margin).any()
         return False
+
+    @property
+    def _odds_margin(self) -> float:
+        """``2 ln(pairing_min_odds)``: how much worse a look must fit one track than
+        another (``-2 ln`` likelihoods) to say the detection is the other's."""
+        return 2.0 * math.log(self.settings.pairing_min_odds)
 
     def _associate_radar(self, live, meas, res: RadarResult, cued):
         """The ``(track, detection)`` pairs of a dwell, which DoA fits which track, the
-        angles between the DoAs and the tracks' bearings and the costs
-        (:func:`association.radar_costs`)."""
+        angles between the DoAs and the tracks' bearings, the costs
+        (:func:`association.radar_costs`, the looks added) and the looks
+        (:meth:`_echo_costs`; None without the size-echo prior)."""
         st = self.settings
         cost, doa_fits, angle = association.radar_costs(live, meas, res.own, res.t_s, cued,
                                                         st.doa_gate_chi2, st.radar_gate_chi2,
                                                         st.bank_gate_chi2, st.cross_sensor_cov,
                                                         st.bank_gate_range_frac)
-        return association.drop_outliers(association.assign(cost), cost, doa_fits,
-                                         angle), doa_fits, angle, cost
+        looks = None
+        if st.size_echo_association and self.size_echo is not None:
+            looks = self._echo_costs(live, meas)
+            cost = cost + np.where(np.isfinite(looks), looks, 0.0)
+        return association.drop_outliers(association.assign(cost), cost, doa_fits, angle,
+                                         looks, self._odds_margin), doa_fits, angle, cost, looks
+
+    def _echo_costs(self, live, meas) -> np.ndarray:
+        """How badly each detection's echo and span fit each sized track's image
+        (:func:`fusion.pairing.echo_cost`); inf where that says nothing (a track without
+        an image, a detection without an SNR or nearer than the model holds)."""
+        looks = np.full((len(live), len(meas)), np.inf)
+        for i, tr in enumerate(live):
+            if not self._sized(tr):
+                continue
+            for j, m in enumerate(meas):
+                if math.isfinite(m.snr_db) and float(m.z_rr[0]) >= (
+                        self.size_echo.min_range_m):
+                    looks[i, j] = pairing.echo_cost(tr.size_db, _echo_at_km_db(m),
+                                                    float(m.z_rr[0]), self.size_echo,
+                                                    self.settings.pairing)
+        return looks
 
     def _fuse_radar(self, tr: Track, m: RadarMeasurement, res: RadarResult,
                     cued: bool) -> None:

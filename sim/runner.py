@@ -38,11 +38,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fusion import pairing
 from fusion.inputs import CameraFrame, Tick, apply_input
 from fusion.messages import TrackState
 from fusion.scheduler import RadarScheduler, SchedulerSettings
 from fusion.tracker import RadarResult, Tracker, TrackerSettings
 from radar import PROFILES, Cue, RadarProfile, RangeSettings
+from sim.encounters import KINDS, EncounterSettings
 from sim.scenario import Ownship, Scenario
 from sim.sensors import (
     OwnshipSnapshot,
@@ -87,13 +89,20 @@ class RunSettings:
 def make_tracker(sensors: ScenarioSensors, settings: RunSettings) -> Tracker:
     """The tracker of a run: its settings and the sensor models it consults (the camera's
     image bounds, both sensors' coverage, the radar's miss probability by range and its
-    detection probability by SNR, the camera's detectability by range).
+    detection probability by SNR, the camera's detectability by range, the size-echo
+    model's prior from the link budget, the camera's focal length and the encounter
+    model's spans).
     Replay builds it the same way."""
     return Tracker(settings.tracker, in_image=sensors.in_image, in_coverage=sensors.in_coverage,
                    radar_available=settings.mode != "camera",
                    miss_likelihood=sensors.miss_likelihood,
                    detection_probability=detection_probability,
-                   range_prior=sensors.detectability, id_prefix=settings.track_id_prefix)
+                   range_prior=sensors.detectability,
+                   size_echo=pairing.SizeEchoPrior(
+                       sensors.snr_1m2_at_km_db(), sensors.camera.focal_px,
+                       tuple((w, *KINDS[k].span_m)
+                             for k, w in EncounterSettings().kind_weights.items())),
+                   id_prefix=settings.track_id_prefix)
 
 
 @dataclass

@@ -276,6 +276,12 @@ class ScenarioSensors:
         """:meth:`in_coverage` of the direction of flight (:func:`flight_direction`)."""
         return self.in_coverage(own, flight_direction(own))
 
+    def snr_1m2_at_km_db(self) -> float:
+        """The clairvoyant output SNR (dB) of a 1 m^2 echo at 1 km on the radar's boresight:
+        the link budget's constant, what a fix's SNR carried to 1 km is measured against."""
+        return float(link_budget.per_sample_snr_db(self.profile, 1000.0, 1.0)
+                     + link_budget.coherent_gain_db(self.profile))
+
     def miss_likelihood(self, range_m: float, rcs_m2: float = 1.0) -> float:
         """P(an acquisition dwell misses a ``rcs_m2`` target at ``range_m``), from the link
         budget and the detection curve of the estimator (``MEASUREMENT_MODEL_FIT``), floored

@@ -114,11 +114,13 @@ def test_config_file_and_flags_flags_win(tmp_path):
     f = tmp_path / "daa.toml"
     f.write_text('[run]\nvehicle = "uav7"\ntrack_rate_hz = 5\n'
                  '[mavlink]\nadsb_rate_hz = 1.0\n[zenoh]\nconnect = ["tcp/10.0.0.2:7447"]\n'
-                 '[tracker]\nconfirm_m = 3\n', encoding="utf-8")
+                 '[tracker]\nconfirm_m = 3\npairing_rcs_span_offset_db = -8.5\n',
+                 encoding="utf-8")
     cfg = load_config(f, {"run": {"track_rate_hz": 4.0}})
     assert cfg.run.vehicle == "uav7" and cfg.run.track_rate_hz == 4.0
     assert cfg.mavlink.adsb_rate_hz == 1.0 and cfg.zenoh.connect == ("tcp/10.0.0.2:7447",)
     assert cfg.tracker.confirm_m == 3
+    assert cfg.tracker.pairing_rcs_span_offset_db == -8.5  # signed: an offset in dB
 
 
 @pytest.mark.parametrize("text, words", [

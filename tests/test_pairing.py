@@ -8,15 +8,20 @@ import pytest
 from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, Tracker, TrackerSettings
+from fusion.association import drop_outliers
 from fusion.models import OwnshipState, hx_bearing, hx_range_rate
 from fusion.pairing import (
     MIN_RANGE_FRAC,
     PairingSettings,
+    SizeEchoPrior,
+    echo_cost,
     exchange_verdict,
     pairing_misfits,
+    residual_db,
     should_swap,
 )
 from fusion.tracker import SIZE_MEMORY, SNR_MEMORY
+from radar import PROFILES
 from sim.encounters import KINDS, EncounterSettings
 from vision import CameraDetection
 
@@ -33,24 +38,27 @@ def _kind_draws(n_total=200_000, seed=0):
     rcs, span = [], []
     for name, w in EncounterSettings().kind_weights.items():
         k, n = KINDS[name], int(w * n_total)
-        rcs.append(10 * np.log10(rng.uniform(*k.rcs_m2, n)))
+        rcs.append(10 * rng.uniform(*np.log10(k.rcs_m2), n))
         span.append(20 * np.log10(rng.uniform(*k.span_m, n)))
     return np.concatenate(rcs), np.concatenate(span)
 
 
 def test_the_models_slope_and_spread_are_the_fit_over_the_encounter_kinds():
-    """The defaults are the module docstring's least-squares fit (slope 0.74, spread
-    2.5 dB; 4.1 dB at slope 1) and ``sigma_db`` adds the measurements' errors it lists, each
-    measured here: a Swerling 1 SNR's moving mean over ``SNR_MEMORY`` fixes, 1.6 dB, the
-    camera's whole-pixel box (15 % log-normal, vision.detector) over ``SIZE_MEMORY``
-    frames, at most 1.2 dB at 1.2 px."""
+    """The defaults are the module docstring's least-squares fit (slope 0.73, offset
+    -6.9 dB, spread 2.6 dB; 4.3 dB at slope 1) and ``sigma_db`` adds the measurements'
+    errors it lists, each measured here: a Swerling 1 SNR's moving mean over
+    ``SNR_MEMORY`` fixes, 1.6 dB, the camera's whole-pixel box (15 % log-normal,
+    vision.detector) over ``SIZE_MEMORY`` frames, at most 1.2 dB at 1.2 px;
+    ``echo_sigma_db`` adds to one fix's the SNR estimate's 1.5 dB and daa24's two-way
+    element pattern loss at 30 deg."""
     rcs, span = _kind_draws()
     slope, offset = np.polyfit(span, rcs, 1)
     spread = float(np.std(rcs - (offset + slope * span)))
     st = PairingSettings()
     assert st.rcs_span_slope == pytest.approx(slope, abs=0.01)
-    assert spread == pytest.approx(2.5, abs=0.1)
-    assert float(np.std(rcs - span)) == pytest.approx(4.1, abs=0.1)
+    assert st.rcs_span_offset_db == pytest.approx(offset, abs=0.1)
+    assert spread == pytest.approx(2.6, abs=0.1)
+    assert float(np.std(rcs - span)) == pytest.approx(4.3, abs=0.1)
     rng = np.random.default_rng(1)
     m, means = 1.0, []
     for x in rng.exponential(size=40_000):
@@ -73,6 +81,12 @@ def test_the_models_slope_and_spread_are_the_fit_over_the_encounter_kinds():
     assert one_fix_db == pytest.approx(5.57, abs=0.05)  # pi / sqrt(6) nepers, in dB
     assert st.fix_sigma_db == pytest.approx(
         math.sqrt(spread**2 + one_fix_db**2 + 1.0 + worst**2), abs=0.15)
+    pattern = PROFILES["daa24"].element_gain(np.array([math.cos(math.radians(30.0)),
+                                                      math.sin(math.radians(30.0)), 0.0]))
+    two_way_db = -10 * math.log10(float(pattern) ** 2)
+    assert two_way_db == pytest.approx(2.5, abs=0.05)
+    assert st.echo_sigma_db == pytest.approx(math.sqrt(st.fix_sigma_db**2 + 1.5**2
+                                                       + two_way_db**2), abs=0.1)
 
 
 def test_the_misfits_are_those_of_the_physical_spans_and_rcs():
@@ -102,7 +116,7 @@ def _kind_pairs(rng, n=6000):
     names = list(KINDS)
     for _ in range(n):
         k1, k2 = rng.choice(names, 2)
-        (rcs1, span1), (rcs2, span2) = [(rng.uniform(*KINDS[k].rcs_m2),
+        (rcs1, span1), (rcs2, span2) = [(10 ** rng.uniform(*np.log10(KINDS[k].rcs_m2)),
                                          rng.uniform(*KINDS[k].span_m)) for k in (k1, k2)]
         r1, r2 = rng.uniform(200, 2500, 2)
         if abs(r1 - r2) <= MIN_RANGE_FRAC * max(r1, r2):
@@ -176,10 +190,109 @@ def test_sizes_that_say_nothing_of_the_echoes_swap_nothing():
     assert not should_swap(size, echo, (1000.0, 1050.0), st)  # ranges alike: nothing to swap
 
 
+def _kinds_prior(**kwargs) -> SizeEchoPrior:
+    """The absolute model's prior for this file's radar constant and focal length and the
+    encounter kinds' spans, as sim.runner ``make_tracker`` builds it."""
+    spans = tuple((w, *KINDS[k].span_m) for k, w in EncounterSettings().kind_weights.items())
+    return SizeEchoPrior(10 * math.log10(SNR_1M2_AT_KM), FOCAL_PX, spans, **kwargs)
+
+
+def test_the_span_prior_is_the_kinds_spans_blurred_with_the_others_floor():
+    """Monte Carlo oracle: spans drawn from the kinds' intervals (uniform in each, kinds by
+    weight) and, for ``other_share`` of the draws, log-uniform from half the least to twice
+    the largest, ``ln L`` blurred by ``span_blur_ln``: the histogram's density against its
+    value at 10 m is ``exp(-span_cost / 2)`` within 5 %; the cost is 0 at the peak and
+    capped."""
+    prior = _kinds_prior()
+    rng = np.random.default_rng(6)
+    n = 2_000_000
+    names = list(EncounterSettings().kind_weights)
+    w = np.array([EncounterSettings().kind_weights[k] for k in names])
+    pick = rng.choice(len(names), n, p=w / w.sum())
+    lo = np.array([KINDS[k].span_m[0] for k in names])[pick]
+    hi = np.array([KINDS[k].span_m[1] for k in names])[pick]
+    ln_span = np.log(rng.uniform(lo, hi)) + rng.normal(0, prior.span_blur_ln, n)
+    other = rng.random(n) < prior.other_share
+    ln_span[other] = rng.uniform(math.log(0.15), math.log(24.0), int(other.sum()))
+    hist, edges = np.histogram(ln_span, bins=400, range=(math.log(0.1), math.log(40.0)))
+    centre = (edges[:-1] + edges[1:]) / 2
+
+    def model(span_m):
+        size_db = 20 * math.log10(span_m * FOCAL_PX / 1000.0)
+        return math.exp(-prior.span_cost(size_db, 1000.0, cap=100.0) / 2)
+
+    ref = hist[np.argmin(abs(centre - math.log(10.0)))]
+    for span_m in (0.3, 0.5, 1.0, 1.6, 3.0, 5.0, 9.0, 12.0, 16.0):
+        got = hist[np.argmin(abs(centre - math.log(span_m)))] / ref
+        assert got == pytest.approx(model(span_m) / model(10.0), rel=0.05), span_m
+    costs = [prior.span_cost(20 * math.log10(x * FOCAL_PX / 1000.0), 1000.0, 3.0)
+             for x in np.exp(np.linspace(math.log(0.05), math.log(60.0), 400))]
+    assert min(costs) == pytest.approx(0.0, abs=0.01) and max(costs) == 9.0
+
+
+def test_the_absolute_residual_is_the_physical_rcs_against_its_span():
+    """Equivalent formulation: an object of RCS ``sigma`` and span ``L`` at range ``r``, its
+    image ``L f / r`` px and its echo at 1 km ``K + 10 log10 sigma``, for any radar constant
+    ``K`` and focal length ``f``: the residual less ``echo_offset_db`` is
+    ``10 log10 sigma - a - b 20 log10 L``, and :func:`echo_cost` is its square over
+    ``echo_sigma_db^2`` (capped) plus the span's cost."""
+    rng, st = np.random.default_rng(7), PairingSettings()
+    for _ in range(50):
+        k_db, f = rng.uniform(10, 40), rng.uniform(500, 5000)
+        rcs, span, r = 10 ** rng.uniform(-2, 1.3), rng.uniform(0.2, 15), rng.uniform(100, 3000)
+        prior = SizeEchoPrior(k_db, f, ((1.0, 0.3, 12.0),))
+        size_db, echo = 20 * math.log10(span * f / r), k_db + 10 * math.log10(rcs)
+        e = (10 * math.log10(rcs) - st.rcs_span_offset_db
+             - st.rcs_span_slope * 20 * math.log10(span))
+        assert residual_db(size_db, echo, r, st.rcs_span_slope) - prior.echo_offset_db(st) == (
+            pytest.approx(e, abs=1e-9))
+        assert echo_cost(size_db, echo, r, prior, st) == pytest.approx(
+            min((e / st.echo_sigma_db) ** 2, st.echo_cost_cap**2)
+            + prior.span_cost(size_db, r, st.echo_cost_cap), abs=1e-9)
+
+
+def test_monte_carlo_a_lone_track_with_two_echoes_in_its_beam_takes_its_own():
+    """A lone camera track and two echoes whose DoAs both fit it (ground-acceptance seed
+    19's first dwell): its own and another intruder's, drawn from the encounter kinds at
+    200-2500 m, each one Swerling 1 fix with the SNR estimate's 1 dB. A bank's cost of a
+    range holds ``2 ln r`` (its components' spreads grow with range: a log-uniform prior),
+    which alone takes its own echo in half the draws; with :func:`echo_cost` added it takes
+    its own in over 93 % of drone-and-aircraft draws and over 75 % of alike ones (the span
+    its image would have at the other's range is the less likely)."""
+    rng, st, prior = np.random.default_rng(5), PairingSettings(), _kinds_prior()
+    counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
+    for mixed, size, rcs, r in _kind_pairs(rng):
+        echo = [10 * math.log10(SNR_1M2_AT_KM * x * rng.exponential()) + rng.normal(0, 1.0)
+                for x in rcs]
+        bank = [2 * math.log(x) for x in r]
+        with_term = [b + echo_cost(size[0], e, x, prior, st)
+                     for b, e, x in zip(bank, echo, r, strict=True)]
+        c = counts["mixed" if mixed else "alike"]
+        c[0] += 1
+        c[1] += with_term[0] < with_term[1]
+        c[2] += bank[0] < bank[1]
+    for n, _, bank_only in counts.values():
+        assert bank_only / n == pytest.approx(0.5, abs=0.04)
+    assert counts["mixed"][1] / counts["mixed"][0] > 0.93
+    assert counts["alike"][1] / counts["alike"][0] > 0.75
+
+
+@pytest.mark.parametrize("kwargs", [{"focal_px": 0.0}, {"snr_1m2_at_km_db": math.inf},
+                                    {"spans_m": ()}, {"spans_m": ((1.0, 2.0, 1.0),)},
+                                    {"span_blur_ln": 0.0}, {"other_share": 1.0}])
+def test_a_bad_size_echo_prior_is_refused_by_name(kwargs):
+    args = {"snr_1m2_at_km_db": 25.0, "focal_px": 1920.0, "spans_m": ((1.0, 0.3, 1.2),)}
+    with pytest.raises(ValueError, match="SizeEchoPrior"):
+        SizeEchoPrior(**(args | kwargs))
+
+
 @pytest.mark.parametrize("kwargs", [{"min_odds": 1.0}, {"z_accept": -1.0}, {"sigma_db": 0.0},
-                                    {"rcs_span_slope": math.nan}])
+                                    {"rcs_span_slope": math.nan},
+                                    {"rcs_span_offset_db": math.inf}, {"echo_sigma_db": -1.0},
+                                    {"echo_cost_cap": 0.0}])
 def test_bad_pairing_settings_are_refused_by_name(kwargs):
-    with pytest.raises(ValueError, match="min_odds|z_accept|sigma_db|rcs_span_slope"):
+    with pytest.raises(ValueError, match="min_odds|z_accept|sigma_db|rcs_span_slope|"
+                       "rcs_span_offset_db|echo_cost_cap"):
         PairingSettings(**kwargs)
     tracker_kwargs = {f"pairing_{k}": v for k, v in kwargs.items()}
     with pytest.raises(ValueError, match="pairing_"):
@@ -348,3 +461,88 @@ def test_a_refused_fix_goes_to_the_unranged_track_whose_image_fits_it(repair):
         for name, x in (("aircraft", AIRCRAFT), ("drone", DRONE)):
             assert _range(by[name], t + 1.0) == pytest.approx(
                 float(np.linalg.norm(_at(x, t + 1.0)[:3])), abs=5.0), name
+
+
+@pytest.mark.parametrize("weigh", [False, True])
+def test_a_lone_track_takes_the_echo_its_image_predicts_of_two_in_its_beam(weigh):
+    """Only the aircraft in the image; its first dwell returns the drone's echo with the
+    aircraft's own DoA and the aircraft's echo with the drone's (ground-acceptance seed 19's
+    first dwell): without the size-echo prior the bank takes the nearer, the drone's range;
+    with it, the aircraft's own."""
+    st = TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
+                         radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0)
+    tracker = Tracker(st, size_echo=_kinds_prior() if weigh else None)
+    for k in range(15):
+        t = k / 15
+        xt = _at(AIRCRAFT, t)
+        az, el = hx_bearing(xt, OWN)
+        size = 10.0 * FOCAL_PX / float(np.linalg.norm(xt[:3]))
+        tracker.process_camera(t, [CameraDetection(t, az, el, COV, 0.9, size, 0.0, 0.0)], OWN)
+    (tr,) = tracker.live()
+    t = 1.5
+    fix, doa = _echo(DRONE, 0.1, t, AIRCRAFT)
+    other = _echo(AIRCRAFT, 5.0, t, DRONE)
+    tracker.process_radar(RadarResult(tr.track_id, t, OWN, fix, doa, (other,)))
+    want = AIRCRAFT if weigh else DRONE
+    assert _range(tr, t) == pytest.approx(float(np.linalg.norm(_at(want, t)[:3])), abs=5.0)
+
+
+def test_an_outlier_stands_only_where_its_look_makes_it_the_takers_by_the_odds():
+    """:func:`fusion.association.drop_outliers` on a hand-made dwell: detection 0 taken by
+    track 0, its DoA nearer track 1, which refused its range. Without looks, or with a look
+    that says nothing of track 0 (inf), or one that favours track 0 by less than the
+    margin, it is an outlier; by more, it stands. A track nearer that took the DoA and the
+    range (finite cost) is no refuser at all."""
+    cost = np.array([[3.0], [np.inf]])
+    fits = np.array([[True], [True]])
+    angle = np.array([[0.02], [0.01]])
+    margin = 2 * math.log(20.0)
+    assert drop_outliers([(0, 0)], cost, fits, angle) == []
+    for looks, kept in (([[np.inf], [9.0]], False), ([[4.0], [9.0]], False),
+                        ([[0.5], [9.0]], True), ([[0.5], [np.inf]], False)):
+        got = drop_outliers([(0, 0)], cost, fits, angle, np.array(looks), margin)
+        assert (got == [(0, 0)]) == kept, looks
+    assert drop_outliers([(0, 0)], np.array([[3.0], [5.0]]), fits, angle) == [(0, 0)]
+
+
+@pytest.mark.parametrize("weigh", [False, True])
+def test_a_tracks_own_echo_with_its_neighbours_doa_stands_where_its_look_is_its_own(weigh):
+    """The drone's track ranged by its own echo; a dwell cued at the aircraft returns the
+    aircraft's echo with the drone's DoA (ground-acceptance seed 22, its head-on's own dwell
+    at 6.9 s): the drone's track refuses its range and, without the size-echo prior (and
+    no exchange), the aircraft's track may not take it; with the prior the echo's look is
+    the aircraft's image's by far more than the odds, and it takes it at once."""
+    tracker, by, t = _camera_tracks(repair=False)
+    if weigh:
+        tracker.size_echo = _kinds_prior()
+    fix, doa = _echo(DRONE, 0.1, t + 0.5, DRONE)
+    tracker.process_radar(RadarResult(by["drone"].track_id, t + 0.5, OWN, fix, doa))
+    fix, doa = _echo(AIRCRAFT, 5.0, t + 1.0, DRONE)
+    tracker.process_radar(RadarResult(by["aircraft"].track_id, t + 1.0, OWN, fix, doa))
+    assert by["aircraft"].filter.has_range == weigh
+    if weigh:
+        assert _range(by["aircraft"], t + 1.0) == pytest.approx(
+            float(np.linalg.norm(_at(AIRCRAFT, t + 1.0)[:3])), abs=5.0)
+
+
+def test_the_size_echo_prior_says_nothing_nearer_than_its_minimum_range():
+    """Nearer than ``min_range_m`` (the fixes' SNR below the link budget there, module
+    docstring) a lone track's two echoes are weighed by the bank's cost alone: the
+    lone-track case with the minimum range beyond both echoes (2500 m) goes to the nearer
+    with or without the prior."""
+    for weigh in (False, True):
+        st = TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
+                             radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0)
+        tracker = Tracker(st, size_echo=_kinds_prior(min_range_m=2500.0) if weigh else None)
+        for k in range(15):
+            xt = _at(AIRCRAFT, k / 15)
+            az, el = hx_bearing(xt, OWN)
+            size = 10.0 * FOCAL_PX / float(np.linalg.norm(xt[:3]))
+            tracker.process_camera(k / 15, [CameraDetection(k / 15, az, el, COV, 0.9, size,
+                                                            0.0, 0.0)], OWN)
+        (tr,) = tracker.live()
+        fix, doa = _echo(DRONE, 0.1, 1.5, AIRCRAFT)
+        tracker.process_radar(RadarResult(tr.track_id, 1.5, OWN, fix, doa,
+                                          (_echo(AIRCRAFT, 5.0, 1.5, DRONE),)))
+        assert _range(tr, 1.5) == pytest.approx(float(np.linalg.norm(_at(DRONE, 1.5)[:3])),
+                                                abs=5.0)

@@ -66,8 +66,9 @@ def test_short_soak_survives_its_faults_and_counts_them(tmp_path):
     line = next(x for x in res.stdout.splitlines() if x.startswith("faults survived"))
     injected, counted = (ast.literal_eval(d) for d in re.findall(r"\{[^}]*\}", line)[:2])
     assert injected["garbage"] >= 1 and len(set(injected.values())) == 1
-    n = injected["garbage"]  # the last round may still be in flight at the stop (--fast)
-    assert counted["garbage+wrong_schema+string_for_number"] in (3 * n, 3 * n - 3)
+    n = injected["garbage"]  # the last round may still be in flight at the stop (--fast),
+    # its three rejected messages counted in part (29 of 30 seen on a loaded machine)
+    assert 3 * n - 3 <= counted["garbage+wrong_schema+string_for_number"] <= 3 * n
     assert counted["oversized"] in (n, n - 1) and counted["future"] in (n, n - 1)
     assert re.search(r"[12] observer reconnects", line)  # at 40 and 80 s
     assert "final state stopped (duration)" in res.stdout and res.stdout.rstrip().endswith("PASS")

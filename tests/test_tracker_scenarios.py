@@ -10,6 +10,8 @@ measurement-level radar runs in the default suite (the busy sky failed four of t
 before: 84 % inside, p95 128 m); the signal-level runs are slow.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -74,14 +76,17 @@ def test_user_reports_meet_the_demands_with_the_signal_level_radar(name):
 
 
 @pytest.mark.slow
-def test_ground_acceptance_meets_issue_14s_demands_with_the_signal_level_radar():
+@pytest.mark.parametrize("seed", [14, 19])
+def test_ground_acceptance_meets_issue_14s_demands_with_the_signal_level_radar(seed):
     """Issue 14 end to end (sim/scenarios/ground-acceptance.toml): the ground 120 m below
     (gamma -20 dB), the issue's error budget, a head-on intruder below the horizon and a drone
     hovering just below the path, inside the ground's Doppler. Every intruder confirmed
     within 10 s of entering the camera's view (the small drone 14 s), radar-fused error
     median <= 15 m and p95 <= 60 m at 200-2000 m, >= 85 % of confirmed messages inside their
-    own 99 % ellipsoid, no confirmed message away from every intruder."""
-    sc = builtin_scenario("ground-acceptance")
+    own 99 % ellipsoid, no confirmed message away from every intruder. Seed 14 is the
+    file's; on seed 19 the head-on's first dwell, its track alone, returns the drone's echo
+    as well as its own (docs/encounters.md, the seed table)."""
+    sc = dataclasses.replace(builtin_scenario("ground-acceptance"), seed=seed)
     run = ScenarioRun(sc, RunSettings(radar_model="signal"))
     log = run.run()
     ev = evaluate(sc, log, in_image=_in_image(run))
