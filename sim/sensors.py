@@ -44,6 +44,7 @@ import numpy as np
 
 from frames import az_el_from_direction, direction_from_az_el, rotation_from_rpy, rpy_from_rotation
 from fusion.models import OwnshipState
+from fusion.tracker import fluctuating_pd
 from radar import Cue, RadarProfile, RangeFix, RangeSettings, estimate_doa, estimate_ranges
 from radar.doa import DoaFix
 from radar.dwell import Geometry, tone_crlb
@@ -283,14 +284,19 @@ class ScenarioSensors:
                      + link_budget.coherent_gain_db(self.profile))
 
     def miss_likelihood(self, range_m: float, rcs_m2: float = 1.0) -> float:
-        """P(an acquisition dwell misses a ``rcs_m2`` target at ``range_m``), from the link
-        budget and the detection curve of the estimator (``MEASUREMENT_MODEL_FIT``), floored
-        at 0.05 for the unknown RCS; 1 beyond the unambiguous range."""
+        """P(an acquisition dwell misses a ``rcs_m2`` Swerling 1 target at ``range_m``):
+        the link budget's mean SNR through the estimator's detection curve
+        (``MEASUREMENT_MODEL_FIT``) averaged over the RCS's dwell-to-dwell fluctuation
+        (:func:`fusion.tracker.fluctuating_pd`), floored at 0.05 for the unknown RCS; 1
+        beyond the unambiguous range. (With the steady curve a 1 m^2 target at 1600 m, 19 dB,
+        was missed 3 % of the time, a Swerling 1 one is 32 %: four empty dwells took a
+        bank's far ranges, and ground-acceptance seed 25's head-on, its echo faded and
+        masked by the ground for 8 s, was then searched for on the near side only.)"""
         if range_m >= self.profile.max_range:
             return 1.0
         snr_db = float(link_budget.per_sample_snr_db(self.profile, max(range_m, 1.0), rcs_m2)
                        + link_budget.coherent_gain_db(self.profile))
-        return max(0.05, 1.0 - detection_probability(snr_db))
+        return max(0.05, 1.0 - fluctuating_pd(detection_probability, snr_db))
 
     def detectability(self, range_m: float, span_m: float = 2.0) -> float:
         """P(the camera detects a ``span_m`` object at ``range_m``): the prior of a new

@@ -151,3 +151,25 @@ def test_a_signal_level_dwell_reports_every_target_in_the_beam():
     got = sorted(f.range for f, _ in ((obs.fix, obs.doa), *obs.others))
     assert len(got) == 2 and np.allclose(got, want, atol=quick.range_bin)
     assert all(d is not None for _, d in ((obs.fix, obs.doa), *obs.others))
+
+
+def test_the_miss_likelihood_is_a_swerling_1_targets_measured_by_monte_carlo():
+    """Monte Carlo oracle: a 1 m^2 Swerling 1 target (RCS exponential from dwell to dwell)
+    at 600-2300 m, each dwell detected with the estimator's curve at its drawn SNR: the miss
+    rate is :meth:`ScenarioSensors.miss_likelihood` within 1 % (floored at 0.05), and 1
+    beyond the unambiguous range."""
+    from sim import link_budget
+    from sim.scenario import builtin_scenario
+    from sim.sensors import detection_probability
+
+    s = ScenarioSensors(builtin_scenario("demo"), PROFILES["daa24"],
+                        radar_model="measurement")
+    rng = np.random.default_rng(8)
+    for r in (600.0, 1200.0, 1600.0, 2000.0, 2300.0):
+        mean_db = float(link_budget.per_sample_snr_db(s.profile, r, 1.0)
+                        + link_budget.coherent_gain_db(s.profile))
+        snr = mean_db + 10 * np.log10(rng.exponential(size=40_000))
+        missed = 1.0 - np.mean([detection_probability(float(x)) for x in snr])
+        assert s.miss_likelihood(r) == pytest.approx(max(0.05, missed), abs=0.01), r
+    assert s.miss_likelihood(1600.0) > 0.25  # the steady curve said 0.03
+    assert s.miss_likelihood(s.profile.max_range + 1.0) == 1.0
