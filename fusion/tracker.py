@@ -195,7 +195,7 @@ class TrackerSettings:
     pairing_echo_sigma_db: float = pairing.PairingSettings.echo_sigma_db
     pairing_echo_cost_cap: float = pairing.PairingSettings.echo_cost_cap
     #: a sized track's cost of each radar detection adds how badly the echo fits its image
-    #: (fusion.pairing ``echo_cost``, with the Tracker's ``echo_offset_db``); False: never
+    #: (fusion.pairing ``echo_cost``, with the Tracker's ``size_echo``); False: never
     #: (the tracker before it, for comparisons)
     size_echo_association: bool = True
     coast_after_s: float = 1.5
