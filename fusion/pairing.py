@@ -152,9 +152,9 @@ class SizeEchoPrior:
         if not (math.isfinite(self.snr_1m2_at_km_db) and math.isfinite(self.focal_px)
                 and self.focal_px > 0):
             raise ValueError("SizeEchoPrior needs a finite SNR and a positive focal length")
-        if not self.spans_m or any(not (w >= 0 and 0 < lo <= hi) for w, lo, hi in self.spans_m
+        if not self.spans_m or any(not (w >= 0 and 0 < lo < hi) for w, lo, hi in self.spans_m
                                    ) or not sum(w for w, _, _ in self.spans_m) > 0:
-            raise ValueError("SizeEchoPrior.spans_m: (weight >= 0, 0 < lo_m <= hi_m) "
+            raise ValueError("SizeEchoPrior.spans_m: (weight >= 0, 0 < lo_m < hi_m) "
                              "intervals, not all of weight 0")
         if not (math.isfinite(self.span_blur_ln) and self.span_blur_ln > 0):
             raise ValueError("SizeEchoPrior.span_blur_ln must be positive")
@@ -192,9 +192,7 @@ def _span_log_density(spans_m, blur: float, other: float) -> tuple[np.ndarray, n
     raw = np.zeros_like(x)
     for w, a, b in spans_m:
         inside = (x >= math.log(a)) & (x <= math.log(b))
-        raw += (w / total) * np.where(inside, np.exp(x) / max(b - a, 1e-9 * b), 0.0)
-        if b - a <= 1e-9 * b:  # one span: a point mass
-            raw[np.argmin(abs(x - math.log(a)))] += (w / total) / dx
+        raw += (w / total) * np.where(inside, np.exp(x) / (b - a), 0.0)
     k = np.arange(-int(6 * blur / dx), int(6 * blur / dx) + 1) * dx
     kernel = np.exp(-0.5 * (k / blur) ** 2)
     p = (1.0 - other) * np.convolve(raw, kernel / kernel.sum(), mode="same")
@@ -209,7 +207,10 @@ def echo_cost(size_db: float, echo_at_km_db: float, range_m: float, prior: SizeE
     """How badly a detection (its echo at 1 km, its range) fits a track's image of
     ``size_db`` under the absolute model (module docstring): ``min(e^2 / sigma^2, cap^2)``
     for its echo and the spans' ``-2 ln`` density (:meth:`SizeEchoPrior.span_cost`) for its
-    span, each at most ``echo_cost_cap^2``."""
+    span, each at most ``echo_cost_cap^2``; inf (the model says nothing) nearer than the
+    prior's ``min_range_m``."""
+    if range_m < prior.min_range_m:
+        return math.inf
     z = (residual_db(size_db, echo_at_km_db, range_m, st.rcs_span_slope)
          - prior.echo_offset_db(st)) / st.echo_sigma_db
     return min(z * z, st.echo_cost_cap**2) + prior.span_cost(size_db, range_m, st.echo_cost_cap)

@@ -644,8 +644,7 @@ class Tracker:
             if not self._sized(tr):
                 continue
             for j, m in enumerate(meas):
-                if math.isfinite(m.snr_db) and float(m.z_rr[0]) >= (
-                        self.size_echo.min_range_m):
+                if math.isfinite(m.snr_db):
                     looks[i, j] = pairing.echo_cost(tr.size_db, _echo_at_km_db(m),
                                                     float(m.z_rr[0]), self.size_echo,
                                                     self.settings.pairing)

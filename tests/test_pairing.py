@@ -240,7 +240,7 @@ def test_the_absolute_residual_is_the_physical_rcs_against_its_span():
     for _ in range(50):
         k_db, f = rng.uniform(10, 40), rng.uniform(500, 5000)
         rcs, span, r = 10 ** rng.uniform(-2, 1.3), rng.uniform(0.2, 15), rng.uniform(100, 3000)
-        prior = SizeEchoPrior(k_db, f, ((1.0, 0.3, 12.0),))
+        prior = SizeEchoPrior(k_db, f, ((1.0, 0.3, 12.0),), min_range_m=0.0)
         size_db, echo = 20 * math.log10(span * f / r), k_db + 10 * math.log10(rcs)
         e = (10 * math.log10(rcs) - st.rcs_span_offset_db
              - st.rcs_span_slope * 20 * math.log10(span))
@@ -259,7 +259,7 @@ def test_monte_carlo_a_lone_track_with_two_echoes_in_its_beam_takes_its_own():
     which alone takes its own echo in half the draws; with :func:`echo_cost` added it takes
     its own in over 93 % of drone-and-aircraft draws and over 75 % of alike ones (the span
     its image would have at the other's range is the less likely)."""
-    rng, st, prior = np.random.default_rng(5), PairingSettings(), _kinds_prior()
+    rng, st, prior = np.random.default_rng(5), PairingSettings(), _kinds_prior(min_range_m=0.0)
     counts = {"mixed": [0, 0, 0], "alike": [0, 0, 0]}
     for mixed, size, rcs, r in _kind_pairs(rng):
         echo = [10 * math.log10(SNR_1M2_AT_KM * x * rng.exponential()) + rng.normal(0, 1.0)
