@@ -10,16 +10,20 @@ same way, each against every live track:
   (:func:`radar_costs`): a fix from another target in the beam then goes to that target's
   track instead of the cued one. A fix without a DoA is tied to no bearing: it may only go
   to the cued track, and only once that track is ranged (its range / rate gate is then
-  sharp enough to tell). A fix is an outlier, claimed by no track, when the track whose
-  predicted bearing lies nearest its DoA took its DoA but refused its range or rate
-  (:func:`drop_outliers`): a vaguer track elsewhere (one coasting for seconds, whose gate
-  spans a wide cone) must not take what the track it points at refused, unless the
-  detection's echo and span fit the taker's camera image and not the refuser's by the
-  size-echo model's odds (:mod:`fusion.pairing`: the DoA's error as large as two tracks'
-  separation, the refuser's DoA may be the nearer by chance).
+  sharp enough to tell). A fix is an outlier, claimed by no track, when another track
+  that took its DoA but refused its range or rate explains it better than its taker
+  (:func:`drop_outliers`, :func:`rivals`): a vaguer track elsewhere (one coasting for
+  seconds, whose gate spans a wide cone) must not take what the track it points at refused.
+  "Better" is the likelihood of the DoA (its cost ``d^2 + ln det S``, so a vague track's
+  wide cone counts against it) together with the detection's look where both tracks have
+  one (its echo and span against each track's camera image, :mod:`fusion.pairing`). Two
+  tracks in one beam, the DoA's error as large as their separation, are told apart by
+  their looks, not by which bearing the DoA happens to fall nearer.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -55,18 +59,31 @@ def camera_costs(tracks, zs: np.ndarray, rs: np.ndarray, own: OwnshipState, t: f
     return cost
 
 
+@dataclass(frozen=True)
+class DwellCosts:
+    """A dwell's association costs, each ``(tracks, detections)``: ``cost`` the pair's (DoA
+    and range / rate gates; inf outside either), ``doa_fits`` whether the DoA alone passes
+    the track's gate, ``doa_cost`` its cost alone (``d^2 + ln det S``; inf outside the
+    gate or without a DoA), ``angle`` the angle (rad) between the DoA and the track's
+    predicted bearing (inf without a DoA)."""
+
+    cost: np.ndarray
+    doa_fits: np.ndarray
+    doa_cost: np.ndarray
+    angle: np.ndarray
+
+
 def radar_costs(tracks, measurements: list[RadarMeasurement], own: OwnshipState, t: float,
                 cued, doa_chi2: float, range_chi2: float, bank_chi2: float,
                 cross_cov: np.ndarray | None = None, bank_range_frac: float = 0.0
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For radar detection ``j`` and track ``i`` (all ``(tracks, detections)``): the cost,
-    whether the DoA alone fits the track, and the angle (rad) between the DoA and the
-    track's predicted bearing (inf without a DoA); ``cued`` is the track the dwell looked
-    at (or None); ``cross_cov`` (rad^2) widens the DoA gate of a track the camera has seen
-    and ``bank_range_frac`` floors a bank's range spread (:func:`fusion.gating.radar_gate`)."""
-    cost = np.full((len(tracks), len(measurements)), np.inf)
-    doa_fits = np.zeros(cost.shape, bool)
-    angle = np.full(cost.shape, np.inf)
+                ) -> DwellCosts:
+    """The costs of radar detection ``j`` for track ``i`` (:class:`DwellCosts`); ``cued`` is
+    the track the dwell looked at (or None); ``cross_cov`` (rad^2) widens the DoA gate of a
+    track the camera has seen and ``bank_range_frac`` floors a bank's range spread
+    (:func:`fusion.gating.radar_gate`)."""
+    shape = (len(tracks), len(measurements))
+    cost, doa_cost, angle = np.full(shape, np.inf), np.full(shape, np.inf), np.full(shape, np.inf)
+    doa_fits = np.zeros(shape, bool)
     for i, tr in enumerate(tracks):
         bearing = predict(tr.filter, BEARING, own, t)
         for j, m in enumerate(measurements):
@@ -77,9 +94,10 @@ def radar_costs(tracks, measurements: list[RadarMeasurement], own: OwnshipState,
             g_doa, g_rr = radar_gate(tr.filter, m, own, t, doa_chi2, range_chi2, bank_chi2,
                                      bearing, cross_cov if "camera" in tr.sources else None,
                                      bank_range_frac)
-            doa_fits[i, j] = m.z_doa is not None and g_doa.passed
+            if m.z_doa is not None:
+                doa_fits[i, j], doa_cost[i, j] = g_doa.passed, g_doa.cost
             cost[i, j] = g_doa.cost + g_rr.cost
-    return cost, doa_fits, angle
+    return DwellCosts(cost, doa_fits, doa_cost, angle)
 
 
 def _angle(a, b) -> float:
@@ -87,27 +105,29 @@ def _angle(a, b) -> float:
                                    -1.0, 1.0)))
 
 
-def drop_outliers(pairs, cost: np.ndarray, doa_fits: np.ndarray, angle: np.ndarray,
-                  appearance: np.ndarray | None = None,
-                  appearance_margin: float = np.inf) -> list[tuple[int, int]]:
-    """The pairs ``(track, detection)`` that stand: a detection whose DoA points nearer
-    another track that took its DoA but refused its range or rate is an outlier, unless
-    its look makes it the taker's over each such track (:func:`rivals`)."""
+def drop_outliers(pairs, dwell: DwellCosts,
+                  appearance: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """The pairs ``(track, detection)`` that stand: a detection that another track, one
+    that took its DoA but refused its range or rate, explains better than its taker is an
+    outlier (:func:`rivals`)."""
     return [(i, j) for i, j in pairs
-            if not rivals(i, j, doa_fits[:, j] & ~np.isfinite(cost[:, j]), angle, appearance,
-                          appearance_margin).any()]
+            if not rivals(i, j, dwell.doa_fits[:, j] & ~np.isfinite(dwell.cost[:, j]),
+                          dwell.doa_cost, appearance).any()]
 
 
-def rivals(i: int, j: int, fits: np.ndarray, angle: np.ndarray,
-           appearance: np.ndarray | None = None,
-           appearance_margin: float = np.inf) -> np.ndarray:
-    """Which tracks of ``fits`` (a mask over the tracks) have a predicted bearing nearer
-    detection ``j``'s DoA than track ``i``'s, less those that ``appearance`` (a ``-2 ln``
-    likelihood of each detection's look for each track, inf where it says nothing;
-    :func:`fusion.pairing.echo_cost`) fits worse than ``i`` by more than
-    ``appearance_margin`` (both looks finite: an unsized track is no less likely)."""
-    out = fits & (angle[:, j] < angle[i, j])
-    if appearance is not None and np.isfinite(appearance[i, j]):
-        worse = appearance[:, j] - appearance[i, j]
-        out &= ~(np.isfinite(worse) & (worse > appearance_margin))
+def rivals(i: int, j: int, fits: np.ndarray, doa_cost: np.ndarray,
+           appearance: np.ndarray | None = None) -> np.ndarray:
+    """Which tracks of ``fits`` (a mask over the tracks whose DoA gate passed) explain
+    detection ``j`` better than track ``i``: a smaller DoA cost (``-2 ln`` of the DoA's
+    likelihood, up to a constant) plus, where ``appearance`` (``-2 ln`` likelihood of each
+    detection's look for each track, inf where it says nothing;
+    :func:`fusion.pairing.echo_cost`) is finite for both, a smaller look. An unsized track
+    is no less likely: its look counts for neither."""
+    evidence = doa_cost[i, j] - np.where(fits, doa_cost[:, j], np.inf)
+    if appearance is not None:
+        both = np.isfinite(appearance[:, j]) & np.isfinite(appearance[i, j])
+        other = np.where(both, appearance[:, j], 0.0)
+        evidence = evidence + np.where(both, appearance[i, j] - other, 0.0)
+    out = fits & (evidence > 0.0)
+    out[i] = False
     return out

@@ -76,12 +76,14 @@ at most ``echo_cost_cap^2``, to each sized track's cost of each detection
 ("Automated tracking with target amplitude information", ACC 1990), the camera's image
 predicting the amplitude. With two tracks and two echoes the echo terms' sums over the two
 pairings differ by the relative test's misfits (the terms in ``c`` cancel); with one track
-they weigh its candidates by the absolute model. A detection the outlier rule would drop
-(:func:`fusion.association.drop_outliers`: its DoA nearer another track that refused its
-range) stands where the terms make it the taker's by ``min_odds`` over that track
+they weigh its candidates by the absolute model. The outlier rule
+(:func:`fusion.association.drop_outliers`) weighs the terms with the DoA's likelihood: a
+detection another track refused stands where the two together make it the taker's
 (ground-acceptance seed 22: the head-on's own dwell brought its echo 1170 m off the
 drone's range but with a DoA nearer the drone's bearing, and it was dropped twice before a
-refused fix was exchanged). An object the kinds do not describe (a
+refused fix was exchanged; seeds 21 and 25: DoAs that fell nearer the other track of one
+beam by odds of 1-2 dropped echoes whose looks were their takers' by odds of 4-9). An
+object the kinds do not describe (a
 scenario's default 2 m span) is pulled toward the range where its image would be a kind's
 span, by at most the caps against the bank's ``2 ln r``, where two echoes fit it.
 """

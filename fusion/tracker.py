@@ -17,8 +17,9 @@ DoA, range and rate fit that track, so a fix from another target in the beam goe
 target's track. With the size-echo prior (``size_echo``) a camera track's cost of a
 detection adds how badly the detection's echo and span fit the track's image
 (:func:`fusion.pairing.echo_cost`): of two echoes in a lone track's beam it takes the one
-its image predicts, and a detection the outlier rule would drop stands where that fit makes
-it the taker's by ``pairing_min_odds`` over the track that refused it. A detection with a
+its image predicts, and the outlier rule weighs that fit with the DoA's likelihood (a
+detection another track refused stands where the two make it the taker's,
+:func:`fusion.association.rivals`). A detection with a
 DoA that no track's DoA gate takes starts a track of its own (a target the camera has not
 picked up); one whose DoA fits a track but whose range or rate does not is an outlier and is
 dropped, even when a vaguer track elsewhere would take it, unless the camera sizes and echo
@@ -34,8 +35,8 @@ fix, that range does not confirm it, and the first of its own dwells that search
 holding that range and brings it nothing, or brings it only an echo whose DoA falls nearer
 another track that fits it (the lender's echo seen again, its DoA no better than at the
 loan, the wide beam holding both: enc-1-0035's two aircraft 5 deg apart in elevation,
-daa24's DoA error 3.5 deg there) and whose look does not make it the track's own by
-``pairing_min_odds`` (:func:`fusion.association.rivals`), takes the range away again, the
+daa24's DoA error 3.5 deg there) and whose DoA and look together do not make it the
+track's own (:func:`fusion.association.rivals`), takes the range away again, the
 dwell's detections then offered afresh (to the bank it is again; an acquisition that
 searched every range and returned a brighter neighbour refutes nothing): a wrong range is
 undone by the track's own next look instead of confirming the track where it is not and
@@ -568,20 +569,20 @@ class Tracker:
         meas = [RadarMeasurement.of(f, d, st.range_floor_m, st.rate_floor_mps, st.doa_floor)
                 for f, d in res.detections]
         live = self.live()
-        pairs, doa_fits, angle, cost, looks = self._associate_radar(live, meas, res, cued)
+        pairs, dwell, cost, looks = self._associate_radar(live, meas, res, cued)
         if (cued is not None and cued.range_unproven and self._searched_its_range(cued, res)
-                and not self._own_echo(cued, live, pairs, doa_fits, angle, looks)):
+                and not self._own_echo(cued, live, pairs, dwell, looks)):
             self._drop_range(cued, res.t_s, res.own)  # its own look refuted it
-            pairs, doa_fits, angle, cost, looks = self._associate_radar(live, meas, res, cued)
+            pairs, dwell, cost, looks = self._associate_radar(live, meas, res, cued)
         for i, j in pairs:
             self._fuse_radar(live[i], meas[j], res, cued=live[i] is cued)
-        exchanged, spared = self._exchange(live, meas, pairs, doa_fits, angle, cost,
-                                           res) if st.repair_pairings else ([], set())
+        exchanged, spared = self._exchange(live, meas, pairs, dwell.doa_fits, dwell.angle,
+                                           cost, res) if st.repair_pairings else ([], set())
         pairs = pairs + exchanged
         taken = {j for _, j in pairs}
         started = 0
         for j, m in enumerate(meas):
-            if j not in taken and m.z_doa is not None and not doa_fits[:, j].any():
+            if j not in taken and m.z_doa is not None and not dwell.doa_fits[:, j].any():
                 self._start_from_radar(res, m)
                 started += 1
         if cued is not None and all(live[i] is not cued for i in {i for i, _ in pairs} | spared):
@@ -601,39 +602,33 @@ class Tracker:
         lo, hi = res.range_window
         return lo <= float(np.linalg.norm(x[:3] - res.own.position_ned_m)) <= hi
 
-    def _own_echo(self, tr: Track, live, pairs, doa_fits: np.ndarray, angle: np.ndarray,
+    def _own_echo(self, tr: Track, live, pairs, dwell: association.DwellCosts,
                   looks: np.ndarray | None) -> bool:
-        """A detection of the dwell joined ``tr`` and its DoA falls nearer ``tr`` than any
-        other track it fits, or its look makes it ``tr``'s over each that it falls nearer
-        (module docstring: what proves a borrowed range)."""
+        """A detection of the dwell joined ``tr`` and no other track whose DoA gate it
+        passed explains it better, by its DoA and its look
+        (:func:`fusion.association.rivals`; module docstring: what proves a borrowed
+        range)."""
         for i, j in pairs:
             if live[i] is tr:
-                return not association.rivals(i, j, doa_fits[:, j], angle, looks,
-                                              self._odds_margin).any()
+                return not association.rivals(i, j, dwell.doa_fits[:, j], dwell.doa_cost,
+                                              looks).any()
         return False
 
-    @property
-    def _odds_margin(self) -> float:
-        """``2 ln(pairing_min_odds)``: how much worse a look must fit one track than
-        another (``-2 ln`` likelihoods) to say the detection is the other's."""
-        return 2.0 * math.log(self.settings.pairing_min_odds)
-
     def _associate_radar(self, live, meas, res: RadarResult, cued):
-        """The ``(track, detection)`` pairs of a dwell, which DoA fits which track, the
-        angles between the DoAs and the tracks' bearings, the costs
-        (:func:`association.radar_costs`, the looks added) and the looks
-        (:meth:`_echo_costs`; None without the size-echo prior)."""
+        """The ``(track, detection)`` pairs of a dwell, its costs
+        (:func:`association.radar_costs`), the pairs' costs with the looks added, and the
+        looks (:meth:`_echo_costs`; None without the size-echo prior)."""
         st = self.settings
-        cost, doa_fits, angle = association.radar_costs(live, meas, res.own, res.t_s, cued,
+        dwell = association.radar_costs(live, meas, res.own, res.t_s, cued,
                                                         st.doa_gate_chi2, st.radar_gate_chi2,
                                                         st.bank_gate_chi2, st.cross_sensor_cov,
                                                         st.bank_gate_range_frac)
-        looks = None
+        looks, cost = None, dwell.cost
         if st.size_echo_association and self.size_echo is not None:
             looks = self._echo_costs(live, meas)
             cost = cost + np.where(np.isfinite(looks), looks, 0.0)
-        return association.drop_outliers(association.assign(cost), cost, doa_fits, angle,
-                                         looks, self._odds_margin), doa_fits, angle, cost, looks
+        return (association.drop_outliers(association.assign(cost), dwell, looks), dwell,
+                cost, looks)
 
     def _echo_costs(self, live, meas) -> np.ndarray:
         """How badly each detection's echo and span fit each sized track's image

@@ -206,6 +206,8 @@ _SCREEN_BLOCK = 64
 #: screened candidates re-scored with the accurate statistic and a quick local level
 #: before the local refinement of the best over its level
 _RANK = 64
+#: ranked cells refined in turn while each climbs onto a found cell's guard cells
+_CLIMBS = 4
 #: every how many reference cells the quick level takes
 _QUICK_STRIDE = 8
 #: reference cells per call of the accurate statistic (memory)
@@ -275,20 +277,32 @@ class TargetSearch:
         # the target within that spread)
         stat = self.mf.statistic(best)
         level = np.maximum([self.level(a, self._quick) for a in best], LEVEL_FLOOR)
-        i = int(np.argmax(stat / level))
-        # the echo, not its alias: of the winner's Doppler folds among the ranked cells, the
-        # one of the largest statistic (an alias loses by its migration's mismatch, yet can
-        # stand further over its level than the echo, whose own range and Doppler sidelobes
-        # fill its reference cells: ground-acceptance's aircraft at 262 m, 41 dB over the
-        # noise and 20 over its level, lost to its alias a fold away, 36 and 1.4)
+        ratio = stat / level
         state = self.basis.state(best)
-        folds = np.flatnonzero(fold_alias(tuple(z[i] for z in state), state, self.profile))
-        if folds.size and stat[folds].max() > stat[i]:
-            i = int(folds[np.argmax(stat[folds])])
-        alpha, stat = self.mf.refine(best[i])
-        if self._excluded(alpha[None])[0]:
-            return None
-        return alpha, stat, self.level(alpha)
+        alive = np.ones(len(best), bool)
+        for _ in range(_CLIMBS):
+            if not alive.any():
+                break
+            i = int(np.argmax(np.where(alive, ratio, -np.inf)))
+            # the echo, not its alias: of the winner's Doppler folds among the ranked cells,
+            # the one of the largest statistic (an alias loses by its migration's mismatch,
+            # yet can stand further over its level than the echo, whose own range and
+            # Doppler sidelobes fill its reference cells: ground-acceptance's aircraft at
+            # 262 m, 41 dB over the noise and 20 over its level, lost to its alias a fold
+            # away, 36 and 1.4)
+            folds = np.flatnonzero(fold_alias(tuple(z[i] for z in state), state, self.profile)
+                                   & alive)
+            j = int(folds[np.argmax(stat[folds])]) if (
+                folds.size and stat[folds].max() > stat[i]) else i
+            alpha, value = self.mf.refine(best[j])
+            if not self._excluded(alpha[None])[0]:
+                return alpha, value, self.level(alpha)
+            # it climbed onto a found cell: what that cell's subtraction left (its residue),
+            # not a target; the next ranked cell is tried (seed 25 of ground-acceptance: a
+            # residue of the fourth ground cell rejected ended the search, and the head-on's
+            # echo at 1692 m, 16.7 dB and not on the ground, was never tried)
+            alive[[i, j]] = False
+        return None
 
     def remove(self, alpha: np.ndarray) -> None:
         """Subtract the target at ``alpha`` from the beam and exclude its cells."""

@@ -8,7 +8,7 @@ import pytest
 from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, Tracker, TrackerSettings
-from fusion.association import drop_outliers
+from fusion.association import DwellCosts, drop_outliers
 from fusion.models import OwnshipState, hx_bearing, hx_range_rate
 from fusion.pairing import (
     MIN_RANGE_FRAC,
@@ -487,22 +487,69 @@ def test_a_lone_track_takes_the_echo_its_image_predicts_of_two_in_its_beam(weigh
     assert _range(tr, t) == pytest.approx(float(np.linalg.norm(_at(want, t)[:3])), abs=5.0)
 
 
-def test_an_outlier_stands_only_where_its_look_makes_it_the_takers_by_the_odds():
+def test_an_outlier_stands_only_where_its_doa_and_look_make_it_the_takers():
     """:func:`fusion.association.drop_outliers` on a hand-made dwell: detection 0 taken by
-    track 0, its DoA nearer track 1, which refused its range. Without looks, or with a look
-    that says nothing of track 0 (inf), or one that favours track 0 by less than the
-    margin, it is an outlier; by more, it stands. A track nearer that took the DoA and the
-    range (finite cost) is no refuser at all."""
-    cost = np.array([[3.0], [np.inf]])
+    track 0 (DoA cost 1.0), its DoA fitting track 1 better (DoA cost 0.0), which refused
+    its range. Without looks, or with a look that says nothing of either track (inf), it is
+    an outlier; it stands where the look favours track 0 by more than the DoA's 1.0 (the
+    sum of the two ``-2 ln`` likelihoods). A track that took the DoA and the range (finite
+    cost) is no refuser at all, and a refuser the taker's DoA fits better is no rival."""
     fits = np.array([[True], [True]])
     angle = np.array([[0.02], [0.01]])
-    margin = 2 * math.log(20.0)
-    assert drop_outliers([(0, 0)], cost, fits, angle) == []
-    for looks, kept in (([[np.inf], [9.0]], False), ([[4.0], [9.0]], False),
-                        ([[0.5], [9.0]], True), ([[0.5], [np.inf]], False)):
-        got = drop_outliers([(0, 0)], cost, fits, angle, np.array(looks), margin)
+
+    def dwell(cost, doa_cost):
+        return DwellCosts(np.array(cost), fits, np.array(doa_cost), angle)
+
+    refused = dwell([[3.0], [np.inf]], [[1.0], [0.0]])
+    assert drop_outliers([(0, 0)], refused) == []
+    for looks, kept in (([[np.inf], [9.0]], False), ([[4.0], [4.5]], False),
+                        ([[4.0], [5.5]], True), ([[0.5], [np.inf]], False)):
+        got = drop_outliers([(0, 0)], refused, np.array(looks))
         assert (got == [(0, 0)]) == kept, looks
-    assert drop_outliers([(0, 0)], np.array([[3.0], [5.0]]), fits, angle) == [(0, 0)]
+    assert drop_outliers([(0, 0)], dwell([[3.0], [5.0]], [[1.0], [0.0]])) == [(0, 0)]
+    assert drop_outliers([(0, 0)], dwell([[3.0], [np.inf]], [[0.0], [1.0]])) == [(0, 0)]
+
+
+class _Flt:
+    """A stand-in track filter: a constant-velocity state with covariance ``p`` (no bank)."""
+
+    def __init__(self, x, p):
+        self.x, self.p, self.state, self.has_range = np.asarray(x, float), p, None, True
+
+    def predicted(self, t):
+        return self.x, self.p
+
+
+def test_a_vague_track_loses_the_doa_to_the_sharp_one_it_points_at():
+    """The DoA cost is ``d^2 + ln det S``: a coasting track whose gate spans a wide cone
+    explains a DoA worse than a sharp track near it, although its ``d^2`` is the smaller.
+    Through :func:`fusion.association.radar_costs`: a sharp track (1 m, 0.01 rad at 100 m)
+    and a vague one (30 m, 0.3 rad) on one bearing, a DoA 0.02 rad off both whose range is
+    30 m off the sharp track's: the sharp one refuses the range, the vague one takes it,
+    and the fix is dropped as the sharp one's outlier, as the closed form of the two
+    Gaussian log-likelihoods says."""
+    from types import SimpleNamespace
+
+    from fusion.association import radar_costs
+    from fusion.gating import RadarMeasurement
+
+    x = [100.0, 0.0, 0.0, -5.0, 0.0, 0.0]
+    tracks = [SimpleNamespace(filter=_Flt(x, np.diag([s**2] * 3 + [1.0] * 3)), sources=set())
+              for s in (1.0, 30.0)]
+    x_off = [130.0 * math.cos(0.02), 130.0 * math.sin(0.02), 0.0, -5.0, 0.0, 0.0]
+    m = RadarMeasurement.of(fix_of(np.array(x_off), OWN), doa_of(np.array(x_off), OWN, 0.0,
+                                                                 0.005),
+                            0.5, 0.1, np.zeros((2, 2)))
+    dwell = radar_costs(tracks, [m], OWN, 0.0, None, 13.8, 13.8, 10.8)
+    assert dwell.doa_fits[:, 0].all()
+    assert not np.isfinite(dwell.cost[0, 0]) and np.isfinite(dwell.cost[1, 0])
+    # the closed form: bearing variances s^2 / r^2 plus the DoA's, per axis
+    for k, sig in enumerate((1.0, 30.0)):
+        var = (sig / 100.0) ** 2 + 0.005**2
+        assert dwell.doa_cost[k, 0] == pytest.approx(0.02**2 / var + 2 * math.log(var),
+                                                     rel=2e-2)
+    assert dwell.doa_cost[1, 0] - dwell.doa_cost[0, 0] > 0
+    assert drop_outliers([(1, 0)], dwell) == []
 
 
 @pytest.mark.parametrize("weigh", [False, True])

@@ -155,3 +155,52 @@ def test_the_search_takes_the_echo_not_its_fold_alias(monkeypatch):
     alias = estimate_ranges(cube, p, cue)[0]
     folds = (alias.range_rate - v0) / p.rate_span
     assert round(folds) != 0 and abs(folds - round(folds)) < 0.01
+
+
+def test_a_cell_that_climbs_onto_a_found_target_does_not_end_the_search(monkeypatch):
+    """What a found echo's subtraction leaves about it (its residue) can rank first and
+    climb back onto the found cell; the search then tries the next ranked cell instead of
+    ending (ground-acceptance seed 25: a rejected ground cell's residue ended a dwell's
+    search and the head-on's echo, 16.7 dB and not ground, was never tried). Here, once
+    the strong target is found, one noise cell is made to rank first (its level lowered)
+    and to climb onto the found target: the weak target is found with the retries and
+    missed with one climb."""
+    from radar import screen
+    from radar.ml import MatchedFilter
+
+    p = SMALL77
+    cube = CubeSynthesizer(p).synthesize([_target(p, 40.0, 2.0, 40.0),
+                                          _target(p, 55.0, -1.0, 20.0)], seed=3)
+    cue = Cue(0.0, 0.0, rate_window=(-6.0, 6.0), accel_max=0.0)
+    assert [round(f.range) for f in estimate_ranges(cube, p, cue)] == [40, 55]
+    real_refine, real_level = MatchedFilter.refine, screen.TargetSearch.level
+    found: list[np.ndarray] = []
+    residue: list[np.ndarray] = []
+    climbs: list[int] = []
+
+    def climbing(self, alpha0, **kw):
+        if residue and np.allclose(alpha0, residue[0]):
+            climbs.append(1)
+            return found[0].copy(), 1e6
+        alpha, value = real_refine(self, alpha0, **kw)
+        if not found and abs(alpha[0] - 40.0) < 0.5:
+            found.append(alpha.copy())
+        return alpha, value
+
+    def lowered(self, alpha, offsets=None):
+        if found and offsets is self._quick and abs(alpha[0] - 55.0) > 3 * p.range_bin:
+            if not residue:
+                residue.append(np.array(alpha, float))
+            if np.allclose(alpha, residue[0]):
+                return 1e-3
+        return real_level(self, alpha, offsets)
+
+    monkeypatch.setattr(MatchedFilter, "refine", climbing)
+    monkeypatch.setattr(screen.TargetSearch, "level", lowered)
+    monkeypatch.setattr(screen, "LEVEL_FLOOR", 1e-6)
+    assert [round(f.range) for f in estimate_ranges(cube, p, cue)] == [40, 55]
+    assert climbs
+    found.clear(), residue.clear(), climbs.clear()
+    monkeypatch.setattr(screen, "_CLIMBS", 1)
+    assert [round(f.range) for f in estimate_ranges(cube, p, cue)] == [40]
+    assert climbs
