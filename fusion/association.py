@@ -128,6 +128,4 @@ def rivals(i: int, j: int, fits: np.ndarray, doa_cost: np.ndarray,
         both = np.isfinite(appearance[:, j]) & np.isfinite(appearance[i, j])
         other = np.where(both, appearance[:, j], 0.0)
         evidence = evidence + np.where(both, appearance[i, j] - other, 0.0)
-    out = fits & (evidence > 0.0)
-    out[i] = False
-    return out
+    return fits & (evidence > 0.0)

@@ -569,15 +569,15 @@ class Tracker:
         meas = [RadarMeasurement.of(f, d, st.range_floor_m, st.rate_floor_mps, st.doa_floor)
                 for f, d in res.detections]
         live = self.live()
-        pairs, dwell, cost, looks = self._associate_radar(live, meas, res, cued)
+        pairs, dwell, looks = self._associate_radar(live, meas, res, cued)
         if (cued is not None and cued.range_unproven and self._searched_its_range(cued, res)
                 and not self._own_echo(cued, live, pairs, dwell, looks)):
             self._drop_range(cued, res.t_s, res.own)  # its own look refuted it
-            pairs, dwell, cost, looks = self._associate_radar(live, meas, res, cued)
+            pairs, dwell, looks = self._associate_radar(live, meas, res, cued)
         for i, j in pairs:
             self._fuse_radar(live[i], meas[j], res, cued=live[i] is cued)
-        exchanged, spared = self._exchange(live, meas, pairs, dwell.doa_fits, dwell.angle,
-                                           cost, res) if st.repair_pairings else ([], set())
+        exchanged, spared = self._exchange(live, meas, pairs, dwell, res) if (
+            st.repair_pairings) else ([], set())
         pairs = pairs + exchanged
         taken = {j for _, j in pairs}
         started = 0
@@ -615,20 +615,18 @@ class Tracker:
         return False
 
     def _associate_radar(self, live, meas, res: RadarResult, cued):
-        """The ``(track, detection)`` pairs of a dwell, its costs
-        (:func:`association.radar_costs`), the pairs' costs with the looks added, and the
-        looks (:meth:`_echo_costs`; None without the size-echo prior)."""
+        """The ``(track, detection)`` pairs of a dwell (assigned on its costs,
+        :func:`association.radar_costs`, with the looks added), those costs, and the looks
+        (:meth:`_echo_costs`; None without the size-echo prior)."""
         st = self.settings
-        dwell = association.radar_costs(live, meas, res.own, res.t_s, cued,
-                                                        st.doa_gate_chi2, st.radar_gate_chi2,
-                                                        st.bank_gate_chi2, st.cross_sensor_cov,
-                                                        st.bank_gate_range_frac)
+        dwell = association.radar_costs(live, meas, res.own, res.t_s, cued, st.doa_gate_chi2,
+                                        st.radar_gate_chi2, st.bank_gate_chi2,
+                                        st.cross_sensor_cov, st.bank_gate_range_frac)
         looks, cost = None, dwell.cost
         if st.size_echo_association and self.size_echo is not None:
             looks = self._echo_costs(live, meas)
             cost = cost + np.where(np.isfinite(looks), looks, 0.0)
-        return (association.drop_outliers(association.assign(cost), dwell, looks), dwell,
-                cost, looks)
+        return association.drop_outliers(association.assign(cost), dwell, looks), dwell, looks
 
     def _echo_costs(self, live, meas) -> np.ndarray:
         """How badly each detection's echo and span fit each sized track's image
@@ -718,8 +716,8 @@ class Tracker:
                 self._hand_range(old_a, b, t, own)
                 a.snr_at_km, b.snr_at_km = old_b.snr_at_km, old_a.snr_at_km
 
-    def _exchange(self, live, meas, pairs, doa_fits: np.ndarray, angle: np.ndarray,
-                  cost: np.ndarray, res: RadarResult) -> tuple[list[tuple[int, int]], set]:
+    def _exchange(self, live, meas, pairs, dwell: association.DwellCosts,
+                  res: RadarResult) -> tuple[list[tuple[int, int]], set]:
         """A detection of the dwell that no track took though its DoA fits an unpaired
         ranged track (the outlier rule refused it) and another unpaired camera track in
         that track's beam, unranged or holding the same range (two tracks on one echo),
@@ -739,8 +737,9 @@ class Tracker:
         for j, m in enumerate(meas):
             if j in taken or m.z_doa is None or not math.isfinite(m.snr_db):
                 continue
-            fits = sorted((i for i in np.flatnonzero(doa_fits[:, j])
-                           if i not in busy and self._sized(live[i])), key=lambda i: angle[i, j])
+            fits = sorted((i for i in np.flatnonzero(dwell.doa_fits[:, j])
+                           if i not in busy and self._sized(live[i])),
+                          key=lambda i: dwell.angle[i, j])
             for ia, ib in itertools.permutations(fits, 2):
                 a, b = live[ia], live[ib]
                 if not (a.filter.has_range and math.isfinite(_echo_db(a))):
@@ -765,7 +764,7 @@ class Tracker:
                         b.last_radar_t = max(b.last_radar_t, t)
                     spared.add(ib)
                     done.append((ia, j))
-                elif verdict == -1 and not b.filter.has_range and np.isfinite(cost[ib, j]):
+                elif verdict == -1 and not b.filter.has_range and np.isfinite(dwell.cost[ib, j]):
                     self._fuse_radar(b, m, res, cued=True)
                     done.append((ib, j))
                 else:
