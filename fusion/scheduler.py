@@ -72,6 +72,25 @@ for ``|accel| <= acquisition_accel_mps2`` on even ones: a target manoeuvring alo
 line of sight (0.8 m/s^2 puts 16 rad of quadratic phase on a daa24 dwell) is missed by the
 first and found by the second, at about twice its cost (docs/fusion.md).
 
+**A fast line of sight.** The radar removes ``rho los_rate^2`` bin by bin, and a dwell
+tolerates about ``lambda / T^2`` = 0.012 m/s^2 of acceleration error, so a close pass's
+acquisition is only as good as its rate: the squared rate's uncertainty
+(:func:`los_rate_square_std`, ``sigma_k`` of it as ``h``) leaves ``rho h`` of acceleration
+unknown at range ``rho``. A mismatched strong echo is not missed but spreads into ghosts:
+enc-1-0005 (signal level, a VTOL passing 174 m away at 58 m/s, ``rho w^2`` 16.5 m/s^2) was
+cued 0.25 rad/s for a true 0.31 from 0.3 s of bearings, and the dwell reported the echo
+25 m short at a rate 46 m/s off (a fold ghost, range std 0.1 m); the next, cued well but
+searched to +-8 m/s^2, reported it 3 m off beside ghosts 50-70 m short. Where ``rho h``
+at the bank's mean range exceeds ``acquisition_accel_mps2`` (the tries' own windows do not
+cover it), every try searches the range window out to the farthest range a target turning
+the line of sight that fast can be at, ``|v_rel| / sqrt(los_rate^2 - h)`` with ``|v_rel|``
+the fastest intruder plus the ownship's speed (``|rel x v_rel| <= rho |v_rel|``), with the
+acceleration half-width ``rho h`` there, at most ``acquisition_max_accel_mps2``. A track
+for which even ``los_rate_sigma_k`` sigma (the significance test's) of it exceeds that cap
+waits out of the acquisition queue until its bearings tell its rate (an intruder crossing
+180 m away at 55 m/s: 12-16 camera frames, 0.8-1.1 s at 15 Hz, ``tests/test_scheduler.py``;
+with ``sigma_k`` sigma, 16-20). Derived here; the papers cue with a known rate.
+
 **The platform.** Every cue carries the platform's motion (CONTRACT.md 3): the ownship's
 velocity rotated into the radar frame by its mount frame and the radar's configured mounting,
 and its height above the ground, ``ground_down_m - d`` for the ownship's NED down ``d``
@@ -123,6 +142,24 @@ def _skew(a: np.ndarray) -> np.ndarray:
                      np.stack([-y, x, z], -1)], -2)
 
 
+def los_rate_moments(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray,
+                     own: OwnshipState) -> tuple[np.ndarray, np.ndarray]:
+    """The mean ``w_bar`` (3,) and covariance ``S_w`` (3, 3) of the line of sight's angular
+    rate vector ``w = rel x v_rel / |rel|^2`` (rad/s) over a track's mixture (``weights``
+    (n,), states ``xs`` (n, 9), covariances ``ps`` (n, 9, 9), NED): each component's ``J P
+    J^T`` (first-order propagation through ``w``'s Jacobian ``J``) plus the spread of the
+    components' rates."""
+    rel, vrel, rho2, w = _los_kinematics(xs, own)
+    jac = np.zeros((len(xs), 3, xs.shape[-1]))
+    jac[:, :, POS] = (-_skew(vrel) - 2 * w[:, :, None] * rel[:, None, :]) / rho2[:, None, None]
+    jac[:, :, VEL] = _skew(rel) / rho2[:, None, None]
+    pw = np.asarray(weights, dtype=float) / np.sum(weights)
+    w_bar = pw @ w
+    d = w - w_bar
+    s_w = np.einsum("n,ni,nj->ij", pw, d, d) + np.einsum("n,nij,njk,nlk->il", pw, jac, ps, jac)
+    return w_bar, s_w
+
+
 def cued_los_rate(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray, own: OwnshipState,
                   sigma_k: float) -> float:
     """The line of sight rate (rad/s) an acquisition cue carries, from a track's mixture
@@ -144,18 +181,28 @@ def cued_los_rate(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray, own: Owns
       them). The intruders that matter most, on collision courses, hold their bearing.
     * a significant one by the unbiased ``sqrt(|w_bar|^2 - tr S_w)``.
 
-    ``S_w`` is the mixture's: each component's ``J P J^T`` (first-order propagation through
-    ``w``'s Jacobian ``J``) plus the spread of the components' rates."""
-    rel, vrel, rho2, w = _los_kinematics(xs, own)
-    jac = np.zeros((len(xs), 3, xs.shape[-1]))
-    jac[:, :, POS] = (-_skew(vrel) - 2 * w[:, :, None] * rel[:, None, :]) / rho2[:, None, None]
-    jac[:, :, VEL] = _skew(rel) / rho2[:, None, None]
-    pw = np.asarray(weights, dtype=float) / np.sum(weights)
-    w_bar = pw @ w
-    spread = np.einsum("n,ni,ni->", pw, w - w_bar, w - w_bar)
-    within = np.einsum("n,nij,njk,nik->", pw, jac, ps, jac)
-    power, trace = float(w_bar @ w_bar), float(spread + within)
+    ``w_bar`` and ``S_w`` are :func:`los_rate_moments`."""
+    return _cued_rate(*los_rate_moments(weights, xs, ps, own), sigma_k)
+
+
+def _cued_rate(w_bar: np.ndarray, s_w: np.ndarray, sigma_k: float) -> float:
+    power, trace = float(w_bar @ w_bar), float(np.trace(s_w))
     return math.sqrt(power - trace) if power > sigma_k**2 * trace else 0.0
+
+
+def los_rate_square_std(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray,
+                        own: OwnshipState) -> float:
+    """The standard deviation (rad^2/s^2) of the squared line of sight rate ``|w_hat|^2``
+    that :func:`cued_los_rate` squares, over a track's mixture (its arguments): for a
+    Gaussian ``w_hat`` of mean ``w_bar`` and covariance ``S_w`` (:func:`los_rate_moments`),
+    ``Var |w_hat|^2 = 4 w_bar^T S_w w_bar + 2 tr S_w^2`` (the variance of a quadratic form
+    of a Gaussian). A target at range ``rho`` has the geometric range acceleration ``rho
+    |w|^2``, so this times ``rho`` is the acceleration the cued rate leaves unknown there."""
+    return _square_std(*los_rate_moments(weights, xs, ps, own))
+
+
+def _square_std(w_bar: np.ndarray, s_w: np.ndarray) -> float:
+    return math.sqrt(max(4 * float(w_bar @ s_w @ w_bar) + 2 * float(np.sum(s_w * s_w.T)), 0.0))
 
 
 def range_mass(weights: np.ndarray, xs: np.ndarray, own: OwnshipState, lo_m: float,
@@ -192,6 +239,10 @@ class SchedulerSettings:
     max_rate_halfwidth_mps: float = 25.0
     max_geometric_accel_mps2: float = 20.0
     acquisition_accel_mps2: float = 1.0
+    #: the widest acceleration search an acquisition asks (m/s^2; module docstring, "A fast
+    #: line of sight"): daa24's grouped search found enc-1-0005's VTOL 180 m away at 34 dB
+    #: with +-4, at 17 dB and 3 m off with +-8 (it screens 48 of 384 candidates)
+    acquisition_max_accel_mps2: float = 4.0
     shared_beam_rad: float = 0.2
     exclusion_m: float = 25.0
     max_same_side: int = 2
@@ -222,6 +273,9 @@ class SchedulerSettings:
         if not (isinstance(self.max_same_side, int) and self.max_same_side >= 1):
             raise ValueError("SchedulerSettings.max_same_side must be an integer >= 1 "
                              "(both sides of a shared beam get searched)")
+        if not self.acquisition_max_accel_mps2 >= self.acquisition_accel_mps2 > 0:
+            raise ValueError("SchedulerSettings needs acquisition_max_accel_mps2 >= "
+                             "acquisition_accel_mps2 > 0")
         if not self.los_rate_sigma_k >= 0:
             raise ValueError("SchedulerSettings.los_rate_sigma_k must be >= 0")
 
@@ -323,6 +377,9 @@ class RadarScheduler:
                 self._last_dwell.pop(tr.track_id, None)
                 if len(tr.camera_frames) < st.acquisition_hits:
                     continue  # one camera hit is as likely clutter: wait for more looks
+                if self._los_search(tr, tc, own)[1] * st.los_rate_sigma_k / st.sigma_k > (
+                        st.acquisition_max_accel_mps2):
+                    continue  # its bearings do not tell its rate well enough yet
                 ready = self._ready.setdefault(tr.track_id, t0)
                 lag = st.faint_lag_s if tr.started_by == "chain" else 0.0
                 acq.append((ready, ready - self._acquisition_lead(v, own) + lag, v))
@@ -366,7 +423,7 @@ class RadarScheduler:
             self._ready[tid] = t0 + st.acquisition_retry_s
             cue = self.cue_for(v.track, tc, own)
             if self._tries[tid] % 2 == 0:  # every second try searches for a manoeuvre
-                cue = replace(cue, accel_max=st.acquisition_accel_mps2)
+                cue = replace(cue, accel_max=max(cue.accel_max, st.acquisition_accel_mps2))
             cue = self._beside_shared_beam(cue, v, tracks, tc, own)
         else:
             v = min(due, key=lambda d: d[1])[2]
@@ -405,11 +462,10 @@ class RadarScheduler:
         if not shared:
             return cue
         r_b = min(shared)
-        sides = {}
-        if r_b - st.exclusion_m > 2 * st.exclusion_m:
-            sides["near"] = (0.0, r_b - st.exclusion_m)
-        if r_b + st.exclusion_m < self.profile.max_range - 2 * st.exclusion_m:
-            sides["far"] = (r_b + st.exclusion_m, self.profile.max_range)
+        lo, hi = cue.range_window or (0.0, self.profile.max_range)
+        near, far = (lo, min(hi, r_b - st.exclusion_m)), (max(lo, r_b + st.exclusion_m), hi)
+        sides = {k: w for k, w in (("near", near), ("far", far))
+                 if w[1] - w[0] > 2 * st.exclusion_m}
         if not sides:
             return cue
         last = self._sides.setdefault(v.track.track_id, [])
@@ -422,6 +478,28 @@ class RadarScheduler:
         del last[:-st.max_same_side]
         return replace(cue, range_window=sides[side])
 
+    def _los_search(self, tr: Track, tc: float, own: OwnshipState) -> tuple[float, float, float]:
+        """An acquisition's line of sight search (module docstring, "A fast line of
+        sight"): the cued rate (rad/s), the acceleration half-width (m/s^2) its uncertainty
+        needs, 0 where the tries' own windows cover it, and the farthest range (m) an
+        intruder turning the line of sight that fast can be at."""
+        st = self.settings
+        weights, xs, ps = tr.filter.components(max(tc, tr.filter.t))
+        w_bar, s_w = los_rate_moments(weights, xs, ps, own)
+        omega = _cued_rate(w_bar, s_w, st.los_rate_sigma_k)
+        if omega == 0.0:
+            return 0.0, 0.0, self.profile.max_range
+        half = st.sigma_k * _square_std(w_bar, s_w)  # of |w|^2, rad^2/s^2
+        rng = np.linalg.norm(xs[:, POS] - own.position_ned_m, axis=1)
+        if float(np.asarray(weights) @ rng) / float(np.sum(weights)) * half <= (
+                st.acquisition_accel_mps2):
+            return omega, 0.0, self.profile.max_range  # covered at the bank's ranges
+        hi, slowest2 = self.profile.max_range, omega**2 - half
+        if slowest2 > 0:  # |rel x v_rel| <= rho |v_rel|: no farther than |v_rel| / |w|
+            v_rel = st.intruder_speed_max_mps + float(np.linalg.norm(own.velocity_ned_mps))
+            hi = min(hi, v_rel / math.sqrt(slowest2))
+        return omega, hi * half, hi
+
     def cue_for(self, tr: Track, tc: float, own: OwnshipState) -> Cue:
         """The cue for a dwell whose ``t_ref`` is ``tc``: acquisition (bearing and line of
         sight rate) for a track without range, windows for a ranged one."""
@@ -433,14 +511,16 @@ class RadarScheduler:
             # range hypotheses agree on it once it has settled), if it is significant:
             # pass it for the geometric acceleration
             rel = x[POS] - own.position_ned_m
-            omega = cued_los_rate(*tr.filter.components(max(tc, tr.filter.t)), own,
-                                  st.los_rate_sigma_k)
+            omega, need, hi = self._los_search(tr, tc, own)
             # a stationary object's range rate on this line of sight, +- the fastest intruder
             still = -float(rel @ own.velocity_ned_mps) / max(float(np.linalg.norm(rel)), 1e-6)
             v_max = st.intruder_speed_max_mps
-            # odd tries: no acceleration search
-            return Cue(az, el, rate_window=(still - v_max, still + v_max), accel_max=0.0,
-                       los_rate=omega)
+            cue = Cue(az, el, rate_window=(still - v_max, still + v_max), los_rate=omega,
+                      accel_max=0.0)  # odd tries: no acceleration search
+            if need > 0:  # a fast line of sight: every try searches what the rate leaves
+                cue = replace(cue, range_window=(0.0, hi),
+                              accel_max=min(need, st.acquisition_max_accel_mps2))
+            return cue
         sig = ut.sigma_points(x, repair(cov))
         kin = np.array([range_kinematics(s, own) for s in sig])
         wm, wc, _ = ut.weights(len(x))

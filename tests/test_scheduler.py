@@ -10,7 +10,13 @@ from tracker_fixtures import doa_of, fix_of
 
 from fusion import RadarResult, RadarScheduler, SchedulerSettings, Tracker, TrackerSettings
 from fusion.models import OwnshipState, hx_bearing
-from fusion.scheduler import _los_rate, cued_los_rate, range_mass
+from fusion.scheduler import (
+    _los_rate,
+    cued_los_rate,
+    los_rate_square_std,
+    range_kinematics,
+    range_mass,
+)
 from radar import PROFILES
 from vision import CameraDetection
 
@@ -328,13 +334,7 @@ def test_a_young_tracks_rate_is_cued_only_when_its_bearings_show_it():
     rng = np.random.default_rng(11)
 
     def cue(x, frames, seed_rng):
-        tr = Tracker(TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
-                                     radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0))
-        for k in range(frames):
-            az, el = hx_bearing(_at(x, k / 15), OWN) + seed_rng.normal(0.0, 3.6e-4, 2)
-            tr.process_camera(k / 15, [CameraDetection(k / 15, az, el, COV, 0.9, 5.0, 0.0, 0.0)],
-                              OWN)
-        (track,) = tr.live()
+        track = _young_track(x, frames, seed_rng)
         return track, sched.cue_for(track, frames / 15 + 0.5, OWN)
 
     x = _state(1500, 10.0, -3.0, vel=(-60.0 * math.cos(math.radians(10.0)),
@@ -350,3 +350,73 @@ def test_a_young_tracks_rate_is_cued_only_when_its_bearings_show_it():
     rates = [cue(crossing, 15, rng)[1].los_rate for _ in range(20)]
     assert np.median(rates) == pytest.approx(0.03 * (500 / math.hypot(500, 15 * 1.5))**2,
                                              rel=0.1)
+
+
+def test_the_squared_rates_spread_is_the_gaussian_quadratic_forms():
+    """``los_rate_square_std`` against a Monte Carlo of ``|w(x)|^2`` over the state's
+    Gaussian (small enough for the first-order propagation), and for a mixture of two exact
+    states (rates 0.03 and 0.01 rad/s about one axis, half each) the closed form of the
+    Gaussian that matches its moments, mean 0.02 and variance 0.01^2: ``sqrt(4 * 0.02^2 *
+    0.01^2 + 2 * 0.01^4)``, 6 % above the two points' own spread of ``|w|^2``, 0.0004."""
+    x = np.r_[300.0, 40.0, -20.0, 2.0, 45.0, -4.0, 0.0, 0.0, 0.0]
+    p = np.diag([4.0, 4.0, 4.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+
+    def w_of(s):
+        return np.cross(s[..., :3], s[..., 3:6]) / np.sum(s[..., :3]**2, -1)[..., None]
+
+    samples = np.random.default_rng(5).multivariate_normal(x, p, 200_000)
+    mc = np.std(np.sum(w_of(samples)**2, -1))
+    assert los_rate_square_std(*_one(x, p), OWN) == pytest.approx(mc, rel=0.05)
+    a, b = x.copy(), x.copy()
+    a[:6], b[:6] = (1000.0, 0, 0, 0, 30.0, 0), (1000.0, 0, 0, 0, 10.0, 0)
+    two = (np.array([0.5, 0.5]), np.stack([a, b]), np.stack([np.eye(9) * 1e-12] * 2))
+    assert los_rate_square_std(*two, OWN) == pytest.approx(
+        math.sqrt(4 * 0.02**2 * 0.01**2 + 2 * 0.01**4), rel=1e-3)
+
+
+def _young_track(x, frames, rng):
+    tr = Tracker(TrackerSettings(attitude_sigma_rad=0.0, camera_mounting_sigma_rad=0.0,
+                                 radar_mounting_sigma_rad=0.0, ownship_position_sigma_m=0.0))
+    for k in range(frames):
+        az, el = hx_bearing(_at(x, k / 15), OWN) + rng.normal(0.0, 3.6e-4, 2)
+        tr.process_camera(k / 15, [CameraDetection(k / 15, az, el, COV, 0.9, 5.0, 0.0, 0.0)],
+                          OWN)
+    (track,) = tr.live()
+    return track
+
+
+def test_a_fast_line_of_sight_waits_for_its_rate_then_is_searched_where_it_can_be():
+    """Monte Carlo over noisy bearings: an intruder crossing 180 m away at 55 m/s (line of
+    sight rate 0.3 rad/s, geometric acceleration ``rho w^2`` 15 m/s^2), its track 4-25
+    frames old (enc-1-0005 at signal level: a cue of 0.25 rad/s for a true 0.31, searched
+    without acceleration, brought a fix 25 m short). While its squared rate is too
+    uncertain for the widest acquisition search, the track is not offered for acquisition
+    (``next`` gives nothing); once it is, its cue's range window holds the truth (the
+    bound ``|v_rel| / |w|``) and its acceleration window the truth's ``rho w^2``; 16 frames
+    (1.1 s) are enough. A crossing at 1000 m (30 m/s) keeps the cheap search: no window,
+    no acceleration."""
+    st = SchedulerSettings()
+    sched = RadarScheduler(PROFILE, st)
+    rng = np.random.default_rng(17)
+    x = _state(180.0, 20.0, vel=(-55.0 * math.sin(math.radians(20.0)),
+                                 55.0 * math.cos(math.radians(20.0)), 0.0))
+    searched = {}
+    for frames in (4, 8, 12, 16, 20, 25):
+        searched[frames] = 0
+        for _ in range(10):
+            t = frames / 15 + 0.5
+            track = _young_track(x, frames, rng)
+            pick = RadarScheduler(PROFILE, st).next([track], t - sched.t_ref, lambda _t: OWN)
+            if pick is None:
+                continue
+            searched[frames] += 1
+            cue = pick[1]
+            r_true, accel_true = range_kinematics(_at(x, t), OWN)[[0, 2]]
+            assert cue.los_rate > 0 and cue.range_window[0] == 0.0
+            assert r_true <= cue.range_window[1]
+            assert abs(r_true * cue.los_rate**2 - accel_true) <= cue.accel_max
+            assert cue.accel_max <= st.acquisition_max_accel_mps2
+    assert searched[4] == 0 and searched[16] >= 8 and searched[20] == searched[25] == 10
+    far = _state(1000.0, 0.0, vel=(0.0, 30.0, 0.0))
+    cue = sched.cue_for(_young_track(far, 15, rng), 1.5, OWN)
+    assert cue.los_rate > 0 and cue.range_window is None and cue.accel_max == 0.0
