@@ -82,14 +82,17 @@ cued 0.25 rad/s for a true 0.31 from 0.3 s of bearings, and the dwell reported t
 25 m short at a rate 46 m/s off (a fold ghost, range std 0.1 m); the next, cued well but
 searched to +-8 m/s^2, reported it 3 m off beside ghosts 50-70 m short. Where ``rho h``
 at the bank's mean range exceeds ``acquisition_accel_mps2`` (the tries' own windows do not
-cover it), every try searches the range window out to the farthest range a target turning
-the line of sight that fast can be at, ``|v_rel| / sqrt(los_rate^2 - h)`` with ``|v_rel|``
-the fastest intruder plus the ownship's speed (``|rel x v_rel| <= rho |v_rel|``), with the
-acceleration half-width ``rho h`` there, at most ``acquisition_max_accel_mps2``. A track
-for which even ``los_rate_sigma_k`` sigma (the significance test's) of it exceeds that cap
-waits out of the acquisition queue until its bearings tell its rate (an intruder crossing
-180 m away at 55 m/s: 12-16 camera frames, 0.8-1.1 s at 15 Hz, ``tests/test_scheduler.py``;
-with ``sigma_k`` sigma, 16-20). Derived here; the papers cue with a known rate.
+cover it, and a coherent search, mismatched by a quarter of that at one sigma, twenty
+times its tolerance, loses its gain), every try searches the range window out to the
+farthest range a target turning the line of sight that fast can be at, ``|v_rel| /
+sqrt(los_rate^2 - h)`` with ``|v_rel|`` the fastest intruder plus the ownship's speed
+(``|rel x v_rel| <= rho |v_rel|``; the profile's range where ``los_rate^2 <= h``), with
+the acceleration half-width ``rho h`` there, at most ``acquisition_max_accel_mps2``. A track
+for which even ``los_rate_sigma_k`` sigma (the significance test's) of ``rho h`` exceeds
+the cap waits out of the acquisition queue until its bearings tell its rate (an intruder
+crossing 180 m away at 55 m/s: 12-16 camera frames, 0.8-1.1 s at 15 Hz,
+``tests/test_scheduler.py``; with ``sigma_k`` sigma, 16-20). Derived here; the papers cue
+with a known rate.
 
 **The platform.** Every cue carries the platform's motion (CONTRACT.md 3): the ownship's
 velocity rotated into the radar frame by its mount frame and the radar's configured mounting,
@@ -421,9 +424,8 @@ class RadarScheduler:
             tid = v.track.track_id
             self._tries[tid] = self._tries.get(tid, 0) + 1
             self._ready[tid] = t0 + st.acquisition_retry_s
-            cue = self.cue_for(v.track, tc, own)
-            if self._tries[tid] % 2 == 0:  # every second try searches for a manoeuvre
-                cue = replace(cue, accel_max=max(cue.accel_max, st.acquisition_accel_mps2))
+            # every second try searches for a manoeuvre
+            cue = self.cue_for(v.track, tc, own, manoeuvre=self._tries[tid] % 2 == 0)
             cue = self._beside_shared_beam(cue, v, tracks, tc, own)
         else:
             v = min(due, key=lambda d: d[1])[2]
@@ -500,9 +502,10 @@ class RadarScheduler:
             hi = min(hi, v_rel / math.sqrt(slowest2))
         return omega, hi * half, hi
 
-    def cue_for(self, tr: Track, tc: float, own: OwnshipState) -> Cue:
+    def cue_for(self, tr: Track, tc: float, own: OwnshipState, manoeuvre: bool = False) -> Cue:
         """The cue for a dwell whose ``t_ref`` is ``tc``: acquisition (bearing and line of
-        sight rate) for a track without range, windows for a ranged one."""
+        sight rate; ``manoeuvre``: the try that searches accelerations, module docstring)
+        for a track without range, windows for a ranged one."""
         st, p = self.settings, self.profile
         x, cov = tr.filter.predicted(max(tc, tr.filter.t))
         az, el = _mount_az_el(x, own)
@@ -515,12 +518,10 @@ class RadarScheduler:
             # a stationary object's range rate on this line of sight, +- the fastest intruder
             still = -float(rel @ own.velocity_ned_mps) / max(float(np.linalg.norm(rel)), 1e-6)
             v_max = st.intruder_speed_max_mps
-            cue = Cue(az, el, rate_window=(still - v_max, still + v_max), los_rate=omega,
-                      accel_max=0.0)  # odd tries: no acceleration search
-            if need > 0:  # a fast line of sight: every try searches what the rate leaves
-                cue = replace(cue, range_window=(0.0, hi),
-                              accel_max=min(need, st.acquisition_max_accel_mps2))
-            return cue
+            accel = max(min(need, st.acquisition_max_accel_mps2),
+                        st.acquisition_accel_mps2 if manoeuvre else 0.0)
+            return Cue(az, el, rate_window=(still - v_max, still + v_max), los_rate=omega,
+                       accel_max=accel, range_window=(0.0, hi) if hi < p.max_range else None)
         sig = ut.sigma_points(x, repair(cov))
         kin = np.array([range_kinematics(s, own) for s in sig])
         wm, wc, _ = ut.weights(len(x))

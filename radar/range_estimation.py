@@ -77,6 +77,11 @@ from radar.types import Calibration, Cue, RangeFix, ValidCue
 #: how many times more stage-1 cells a dwell with the ground's locus keeps (:mod:`radar.clutter`)
 GROUND_RESERVE = 4
 
+#: the rate half-width (m/s) of one plot about a detection at its range (``_same_plot``):
+#: 2.5 times the widest residue seen about a subtracted echo (0.4 m/s, enc-1-0060), a
+#: sixth of daa24's Doppler fold
+PLOT_RATE_MPS = 1.0
+
 METHODS = ("auto", "keystone", "groups", "ml-pca", "fft", "dpt", "noncoherent", "entropy")
 
 __all__ = ["METHODS", "RangeSettings", "estimate_range", "estimate_ranges"]
@@ -126,28 +131,41 @@ def estimate_ranges(cube: np.ndarray, profile: RadarProfile, cue: Cue, *,
                                        settings.max_targets, check, beam) if f.detected]
                  for v, s in searches(profile, vc, method, settings)]
     if len(lists) == 1:
-        return _without_fold_residues(lists[0], profile)
+        return _without_residues(lists[0], profile)
     note = f" [constant velocity or |a| <= {vc.accel_span:g} m/s^2]"
     merged: list[RangeFix] = []
     for fix in sorted((f for fl in lists for f in fl), key=_margin, reverse=True):
         if not any(_same_target(fix, other, profile) for other in merged):
             merged.append(replace(fix, method=fix.method + note))
-    return _without_fold_residues(sorted(merged, key=lambda f: f.snr_db, reverse=True),
+    return _without_residues(sorted(merged, key=lambda f: f.snr_db, reverse=True),
                                   profile)
 
 
-def _without_fold_residues(fixes: list[RangeFix], profile: RadarProfile) -> list[RangeFix]:
+def _without_residues(fixes: list[RangeFix], profile: RadarProfile) -> list[RangeFix]:
     """``fixes`` (strongest first) less every weaker one at a stronger one's range and a
-    whole number of Doppler folds from its rate (:func:`_fold_residue`): what the
-    subtraction of a strong echo leaves at its aliases (seen 15-35 dB over the noise behind
-    a 35 dB target at 260-330 m). A second target there would have to match the first's
-    range within the guard cells and its rate, modulo the span, within an alias' Doppler
-    width (:func:`radar.threshold.fold_alias`)."""
+    whole number of Doppler folds from its rate (:func:`_fold_residue`), or within
+    ``PLOT_RATE_MPS`` of it (:func:`_same_plot`): what the subtraction of a strong echo
+    leaves at its aliases (seen 15-35 dB over the noise behind a 35 dB target at 260-330 m)
+    and about itself (enc-1-0060: a helicopter's 40 dB echo at 410-490 m left one to six
+    fixes 20-29 dB under it, at its range within 0.1 m and 0-0.4 m/s from its rate, and one
+    of them ranged a drone's track in the same beam at the helicopter's range). A second
+    target there would have to match the first's range within the guard cells and its rate,
+    modulo the span, within an alias' Doppler width (:func:`radar.threshold.fold_alias`),
+    or within ``PLOT_RATE_MPS``: one plot, as a radar's plot extraction merges the
+    detections of adjacent cells; its range and its DoA would be the stronger one's."""
     kept: list[RangeFix] = []
     for fix in fixes:
-        if not any(_fold_residue(fix, other, profile) for other in kept):
+        if not any(_fold_residue(fix, other, profile) or _same_plot(fix, other, profile)
+                   for other in kept):
             kept.append(fix)
     return kept
+
+
+def _same_plot(a: RangeFix, b: RangeFix, profile: RadarProfile) -> bool:
+    """``a`` lies within the guard cells of ``b`` in range and within ``PLOT_RATE_MPS``
+    of it in rate."""
+    return (abs(a.range - b.range) < (GUARD_CELLS + 1) * profile.range_bin
+            and abs(a.range_rate - b.range_rate) < PLOT_RATE_MPS)
 
 
 def _fold_residue(a: RangeFix, b: RangeFix, profile: RadarProfile) -> bool:

@@ -275,12 +275,14 @@ def test_accel_max_none_searches_the_profile_span():
     assert dwell_budget(FULL77, Cue(0.0, 0.0)).coarsened == ("groups search refused",)
 
 
-def test_fold_residues_of_a_strong_echo_leave_the_list():
+def test_residues_of_a_strong_echo_leave_the_list():
     """A weaker fix at a stronger one's range and a whole number of folds from its rate (the
-    subtraction's residue at the aliases, their range moved by the coupling) leaves the
-    list; a fix half a fold away, or at another range, stays (closed-form cells)."""
+    subtraction's residue at the aliases, their range moved by the coupling), or within
+    ``PLOT_RATE_MPS`` of its rate (its residue about itself), leaves the list; a fix half a
+    fold away, just past the plot's rate or range, or at another range, stays (closed-form
+    cells)."""
     from radar import PROFILES
-    from radar.range_estimation import _without_fold_residues
+    from radar.range_estimation import PLOT_RATE_MPS, _without_residues
     from radar.types import RangeFix
 
     p = PROFILES["daa24"]
@@ -296,7 +298,11 @@ def test_fold_residues_of_a_strong_echo_leave_the_list():
     # mismatch: 1024 chirps, 6.4 m a fold, 5.3 Doppler bins; 3 guard widths)
     width = span * p.dwell_time / p.range_bin * p.doppler_bin
     ghosts.append(fix(333.0 - span * coupling, -69.4 + span + 2.5 * width, 28.0))
+    ghosts += [fix(333.0, -69.4, 12.0), fix(333.1, -69.2, 15.0),
+               fix(333.0 + 2.9 * p.range_bin, -69.4 - 0.95 * PLOT_RATE_MPS, 9.0)]
     others = [fix(333.0, -69.4 + 0.5 * span, 20.0), fix(360.0, -69.4 + span, 20.0),
-              fix(333.0 - span * coupling, -69.4 + span + 3.5 * width, 20.0)]
-    kept = _without_fold_residues([strong, *ghosts, *others], p)
+              fix(333.0 - span * coupling, -69.4 + span + 3.5 * width, 20.0),
+              fix(333.0, -69.4 + 1.05 * PLOT_RATE_MPS, 20.0),
+              fix(333.0 + 3.1 * p.range_bin, -69.4, 20.0)]
+    kept = _without_residues([strong, *ghosts, *others], p)
     assert kept == [strong, *others]
