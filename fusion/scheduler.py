@@ -38,7 +38,9 @@ fall). A due ranged track is revisited within ``T (1 + ceil(R / (1 -
 acquisition_share)))``. With the defaults (``T`` 1.024 s of the daa24 preset, share 0.5)
 five intruders in view wait at most 11.3 s for their first dwell in the worst case (all
 appearing at once while ranged tracks are due), 6.1 s when nothing else is due.
-``tests/test_scheduler.py`` checks both bounds on a busy sky.
+``tests/test_scheduler.py`` checks both bounds on a busy sky. A track whose line of sight
+turns faster than its bearings can tell (below, "A fast line of sight") is not ready until
+they can, about a second of them at a close pass; its bound counts from then.
 
 **The cue** is the prediction at the dwell's ``t_ref``: the bearing in the radar's mount
 frame (the frame its profile's mounting is given in: the body frame of a body-fixed radar,
