@@ -278,9 +278,9 @@ class SchedulerSettings:
         if not (isinstance(self.max_same_side, int) and self.max_same_side >= 1):
             raise ValueError("SchedulerSettings.max_same_side must be an integer >= 1 "
                              "(both sides of a shared beam get searched)")
-        if not self.acquisition_max_accel_mps2 >= self.acquisition_accel_mps2 > 0:
+        if not self.acquisition_max_accel_mps2 >= self.acquisition_accel_mps2 >= 0:
             raise ValueError("SchedulerSettings needs acquisition_max_accel_mps2 >= "
-                             "acquisition_accel_mps2 > 0")
+                             "acquisition_accel_mps2 >= 0")
         if not self.los_rate_sigma_k >= 0:
             raise ValueError("SchedulerSettings.los_rate_sigma_k must be >= 0")
 
