@@ -74,6 +74,18 @@ for ``|accel| <= acquisition_accel_mps2`` on even ones: a target manoeuvring alo
 line of sight (0.8 m/s^2 puts 16 rad of quadratic phase on a daa24 dwell) is missed by the
 first and found by the second, at about twice its cost (docs/fusion.md).
 
+**Manoeuvre tries.** The acceleration search over a whole acquisition window is the
+radar's least sensitive: a grouped search's groups must be short enough that the window's
+rates, less its centre, migrate under a range bin within a group, so +-75 m/s of window
+leaves 8-chirp groups, 128 of them summed noncoherently (a 50 m/s window, 32-chirp groups).
+And the ground, whose rates span +-(ownship speed) at every range, fills its candidate list.
+enc-1-0004's VTOL (signal level: 2 km, -75 m/s past a 46 m/s ownship, 0.5 m/s^2, 18 dB
+once found) stood at 1.5 times the noise in the whole window's search, the weakest of its
+384 candidates, while the window's part below the ground's rates found it at once. So the
+manoeuvre tries alternate between the part of the window beyond the fastest ground's rate
+(``-(speed + GROUND_CLEARANCE_MPS)``: the fast closers, head-on encounters' threat) and the
+rest (:func:`manoeuvre_rates`); the two cover the window every four tries.
+
 **A fast line of sight.** The radar removes ``rho los_rate^2`` bin by bin, and a dwell
 tolerates about ``lambda / T^2`` = 0.012 m/s^2 of acceleration error, so a close pass's
 acquisition is only as good as its rate: the squared rate's uncertainty
@@ -122,6 +134,10 @@ from radar.dwell import Geometry
 
 #: Smallest range (m) the kinematics divide by.
 _MIN_RANGE_M = 1e-3
+#: How far (m/s) beyond the fastest ground's range rate (the ownship's speed) a manoeuvre
+#: try's ground-free part of the rate window begins: the ground check's ridge tolerance
+#: (:class:`radar.clutter.GroundCheck`)
+GROUND_CLEARANCE_MPS = 1.0
 
 
 def _los_kinematics(xs: np.ndarray, own: OwnshipState):
@@ -145,6 +161,19 @@ def _skew(a: np.ndarray) -> np.ndarray:
     x, y, w = a[..., 0], a[..., 1], a[..., 2]
     return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1),
                      np.stack([-y, x, z], -1)], -2)
+
+
+def manoeuvre_rates(rates: tuple[float, float], speed_mps: float,
+                    beyond_ground: bool) -> tuple[float, float]:
+    """A manoeuvre try's part of the acquisition rate window ``rates`` (m/s) from an ownship
+    at ``speed_mps`` (module docstring, "Manoeuvre tries"): with ``beyond_ground`` the rates
+    of a target closing faster than any ground, below ``-(speed + GROUND_CLEARANCE_MPS)``,
+    else the rest; the whole window where either part would be empty."""
+    lo, hi = rates
+    edge = -(speed_mps + GROUND_CLEARANCE_MPS)
+    if not lo < edge < hi:
+        return rates
+    return (lo, edge) if beyond_ground else (edge, hi)
 
 
 def los_rate_moments(weights: np.ndarray, xs: np.ndarray, ps: np.ndarray,
@@ -427,7 +456,10 @@ class RadarScheduler:
             self._tries[tid] = self._tries.get(tid, 0) + 1
             self._ready[tid] = t0 + st.acquisition_retry_s
             # every second try searches for a manoeuvre
-            cue = self.cue_for(v.track, tc, own, manoeuvre=self._tries[tid] % 2 == 0)
+            # (on every fourth, beyond the ground's rates: module docstring)
+            n = self._tries[tid]
+            cue = self.cue_for(v.track, tc, own, manoeuvre=n % 2 == 0,
+                               beyond_ground=n % 4 == 2)
             cue = self._beside_shared_beam(cue, v, tracks, tc, own)
         else:
             v = min(due, key=lambda d: d[1])[2]
@@ -504,10 +536,12 @@ class RadarScheduler:
             hi = min(hi, v_rel / math.sqrt(slowest2))
         return omega, hi * half, hi
 
-    def cue_for(self, tr: Track, tc: float, own: OwnshipState, manoeuvre: bool = False) -> Cue:
+    def cue_for(self, tr: Track, tc: float, own: OwnshipState, manoeuvre: bool = False,
+                beyond_ground: bool = False) -> Cue:
         """The cue for a dwell whose ``t_ref`` is ``tc``: acquisition (bearing and line of
-        sight rate; ``manoeuvre``: the try that searches accelerations, module docstring)
-        for a track without range, windows for a ranged one."""
+        sight rate; ``manoeuvre``: the try that searches accelerations, over the part of the
+        rate window beyond the ground's rates with ``beyond_ground``, over the rest without:
+        module docstring) for a track without range, windows for a ranged one."""
         st, p = self.settings, self.profile
         x, cov = tr.filter.predicted(max(tc, tr.filter.t))
         az, el = _mount_az_el(x, own)
@@ -522,8 +556,12 @@ class RadarScheduler:
             v_max = st.intruder_speed_max_mps
             accel = max(min(need, st.acquisition_max_accel_mps2),
                         st.acquisition_accel_mps2 if manoeuvre else 0.0)
-            return Cue(az, el, rate_window=(still - v_max, still + v_max), los_rate=omega,
-                       accel_max=accel, range_window=(0.0, hi) if hi < p.max_range else None)
+            rates = (still - v_max, still + v_max)
+            if manoeuvre:
+                rates = manoeuvre_rates(rates, float(np.linalg.norm(own.velocity_ned_mps)),
+                                        beyond_ground)
+            return Cue(az, el, rate_window=rates, los_rate=omega, accel_max=accel,
+                       range_window=(0.0, hi) if hi < p.max_range else None)
         sig = ut.sigma_points(x, repair(cov))
         kin = np.array([range_kinematics(s, own) for s in sig])
         wm, wc, _ = ut.weights(len(x))

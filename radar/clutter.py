@@ -62,7 +62,8 @@ of folds from the ridge's, within the ridge band of the aliases: about 20 % of t
 a target nearer than the ground, its alias 1-6 deg from the cue), the cell is tested
 against its own fold's ground alone when nothing but a point of its own fold can be there
 (:meth:`GroundCheck.stands_out`): one source near the cue fits it within noise
-(``FIT_QUANTILE``), its acceleration sweeps little rate over the dwell (``SWEEP_MAX_MPS``),
+(``FIT_QUANTILE``), its acceleration sweeps little rate over the dwell (``SWEEP_MAX_MPS``)
+or sweeps clear of every fold's ridge (:meth:`GroundCheck.sweep_clear`),
 and in its best beam of the cue's cone it is one Doppler bin wide (``DOPPLER_CONTRAST``
 over its rates 2-4 bins away), stands ``locus_min`` over the cells along the ground's locus
 through it (range bins either side, at the rate the ridge's rate moves to there: the
@@ -128,9 +129,11 @@ FIT_QUANTILE = 0.999
 #: the power its own fold must hold over each (2 = 3 dB)
 ALIAS_FOLDS, FOLD_DOMINANCE = 3, 2.0
 #: the most rate (m/s) a cell's acceleration may sweep over the dwell for
-#: :meth:`GroundCheck.stands_out` to judge it: a faster sweep gathers the ground of every
-#: rate it crosses (a -1.2 m/s^2 cell 15 dB over the noise, nothing at constant rate, stood
-#: out by sweeping through a ridge alias's patches)
+#: :meth:`GroundCheck.stands_out` to judge it when the sweep crosses a ridge of some fold: a
+#: faster sweep gathers the ridge's piled-up ground (a -1.2 m/s^2 cell 15 dB over the noise,
+#: nothing at constant rate, stood out by sweeping through a ridge alias's patches). A
+#: sweep that stays clear of every fold's ridge is judged whatever its width
+#: (:meth:`GroundCheck.sweep_clear`)
 SWEEP_MAX_MPS = 0.25
 #: the power a cell must hold over the mean of the cells ``_DOPPLER_SIDES`` Doppler bins from
 #: it at its range (10 dB): a point at constant rate is one bin wide, the ground's Doppler
@@ -407,11 +410,37 @@ class GroundCheck:
         out[idx] = True
         return out
 
+    def sweep_clear(self, range_m: float, rate_mps: float, accel_mps2: float) -> bool:
+        """Whether the rates a cell sweeps over the dwell, ``rate +- |accel| T / 2`` widened
+        by the aliases' ridge tolerance (half of ``ridge_tolerance_mps``), stay clear of
+        every fold's ridge, ``ridge + k rate_span`` for both ridges (closing and opening
+        ground) at every range the cell crosses over the dwell, ``range +- |rate| T / 2``
+        (the ridge's rate moves with range: :func:`radar.ground.ground_rate_span`). Such a
+        sweep crosses only ground spread in Doppler, which the Doppler and locus tests of
+        :meth:`stands_out` measure at the cell's own acceleration; a sweep through a ridge
+        gathers the ridge's piled-up ground (``SWEEP_MAX_MPS``). Without it a target closing
+        faster than any ground, tested against the ground's aliases of many folds (one of
+        which lies near its own azimuth, where two elevation rows hardly tell the ground's
+        depression from its elevation), was blind whenever it accelerated by more than
+        0.25 m/s^2 (enc-1-0004's VTOL, 0.5 m/s^2 at 1.9 km, issue 15)."""
+        p = self.profile
+        half = 0.5 * abs(accel_mps2) * p.dwell_time + 0.5 * self.ridge_tolerance_mps
+        reach = 0.5 * abs(rate_mps) * p.dwell_time
+        ranges = np.maximum([range_m - reach, range_m + reach], self.height_m)
+        lo, hi = ground_rate_span(ranges, self.height_m, self.velocity, self.down)
+        for ridge in (lo, hi):  # each ridge's rates over the ranges crossed
+            d_lo = rate_mps - half - float(ridge.max())
+            d_hi = rate_mps + half - float(ridge.min())
+            if math.floor(d_hi / p.rate_span) >= math.ceil(d_lo / p.rate_span):
+                return False
+        return True
+
     def _verdicts(self, y: np.ndarray, range_m, rate_mps, accel_mps2,
                   margin: float) -> np.ndarray:
         """``(K,)`` the test of the module docstring on channel vectors ``y`` (K, n_rx) of
         the cells; a cell that one source near the cue fits within noise (:attr:`fit_max`),
-        whose acceleration sweeps at most ``SWEEP_MAX_MPS``, and that stands out of the
+        whose acceleration sweeps at most ``SWEEP_MAX_MPS`` or stays clear of every fold's
+        ridge (:meth:`sweep_clear`), and that stands out of the
         ground's locus and its aliases (:meth:`stands_out`) is tested against its own
         fold's ground alone ("Folds")."""
         r, v, a = np.broadcast_arrays(*(np.atleast_1d(np.asarray(z, float))
@@ -429,7 +458,8 @@ class GroundCheck:
                 ground[i] = False
             elif (r_t - margin * self.noise <= self.fit_max
                   and span_residual(y[i], a_g[own], ok[own]) > r_t
-                  and abs(a[i]) * self.profile.dwell_time <= SWEEP_MAX_MPS):
+                  and (abs(a[i]) * self.profile.dwell_time <= SWEEP_MAX_MPS
+                       or self.sweep_clear(r[i], v[i], a[i]))):
                 undecided.append(i)
         if undecided:
             ground[undecided] = ~self.stands_out(r[undecided], v[undecided], a[undecided])

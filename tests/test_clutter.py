@@ -13,7 +13,7 @@ from radar import PROFILES, Cue, RangeSettings, clutter, estimate_range, estimat
 from radar.clutter import GroundCheck, span_residual, target_residual
 from radar.doa import channel_amplitudes, steering
 from radar.dwell import Geometry
-from radar.ground import ground_directions, ground_rate
+from radar.ground import ground_directions, ground_rate, ground_rate_span
 from sim import clutter_cases as cc
 from sim.cube import CubeSynthesizer, Target, amplitude_for_snr
 from sim.link_budget import coherent_gain_db
@@ -401,3 +401,72 @@ def test_noise_passes_echo_min_as_often_as_its_quantile():
     over = int((np.sum(np.abs(y) ** 2, axis=1) > check.echo_min).sum())
     q = 1 - clutter.FIT_QUANTILE
     assert abs(over - n * q) <= 3 * math.sqrt(n * q * (1 - q))
+
+
+def test_a_sweep_is_clear_exactly_when_no_folds_ridge_lies_in_it():
+    """:meth:`GroundCheck.sweep_clear` against a naive loop over folds and over ranges
+    crossed: the swept rates, widened by half the ridge tolerance, hold no ``ridge(r) + k
+    rate_span`` of either ridge for any ``r`` the cell migrates through (sampled finely: a
+    clear verdict admits no sampled fold, a blocked one a fold within the samples' step)."""
+    p = LONG
+    check = GroundCheck.of(np.zeros((p.n_rx, 1, 1), np.complex64), p,
+                           Cue(0.0, -0.1, platform_velocity=tuple(V),
+                               height_agl_m=H).validated(p), None)
+    rng = np.random.default_rng(21)
+    folds = np.arange(-40, 41) * p.rate_span
+
+    def hit(v, half, ridges) -> bool:
+        return any(v - half <= rho + f <= v + half for rho in ridges for f in folds)
+
+    clear = 0
+    for _ in range(300):
+        r, v, a = rng.uniform(150.0, 550.0), rng.uniform(-60.0, 30.0), rng.uniform(-3.0, 3.0)
+        half = 0.5 * abs(a) * p.dwell_time + 0.5 * check.ridge_tolerance_mps
+        reach = 0.5 * abs(v) * p.dwell_time
+        ranges = np.maximum(np.linspace(r - reach, r + reach, 401), H)
+        ridges = np.concatenate(ground_rate_span(ranges, H, V, DOWN))
+        step = float(np.max(np.abs(np.diff(ground_rate_span(ranges, H, V, DOWN)[0]))))
+        got = check.sweep_clear(r, v, a)
+        clear += got
+        assert not hit(v, half, ridges) if got else hit(v, half + step + 1e-9, ridges)
+    assert 30 < clear < 270  # both verdicts are exercised
+
+
+def test_an_accelerating_target_closing_faster_than_the_ground_is_found():
+    """A 16 dB point at 460 m, 29 deg off the platform's track, closing at 40 m/s (beyond
+    the fastest ground, 25 m/s) and accelerating at 0.5 m/s^2, at a cue 10 deg down where
+    the ground lies 12.6 deg down: the ground's aliases of several folds are hypotheses, one
+    at its azimuth three folds away, and
+    two rows hardly tell the depressions apart, so the residuals alone call it ground. Its
+    sweep (0.5 m/s) crosses no fold's ridge (:meth:`GroundCheck.sweep_clear`), so it is
+    judged as a point of its own fold and kept; judged only when it sweeps under
+    ``SWEEP_MAX_MPS`` it is blind (enc-1-0004's VTOL at signal level, issue 15). A cell
+    whose sweep crosses a ridge alias is not freed so."""
+    p = LONG
+    rng = np.random.default_rng(6)
+    t_ref = Geometry.of(p).t_ref
+    r0, acc = 460.0, 0.5
+    lo = float(ground_rate_span(r0, H, V, DOWN)[0])
+    # the azimuth where the ground's rate is half a fold from the ridge's, and a rate three
+    # folds beyond that ground's: its alias three folds away lies at the target's azimuth,
+    # while every fold's ridge is half a fold from it
+    az = math.acos(1.0 - 0.5 * p.rate_span / abs(lo))
+    v0 = lo * math.cos(az) - 3 * p.rate_span
+    cue = Cue(az, math.radians(-10.0), platform_velocity=tuple(V), height_agl_m=H)
+    amp = amplitude_for_snr(16.0 - coherent_gain_db(p), phase_rad=2 * math.pi * rng.random())
+    point = Target(lambda t: r0 + v0 * (np.asarray(t) - t_ref)
+                   + 0.5 * acc * (np.asarray(t) - t_ref) ** 2, cue.validated(p).u, amp)
+    check = GroundCheck.of(CubeSynthesizer(p).synthesize([point], seed=6), p,
+                           cue.validated(p), None)
+    assert check.sweep_clear(r0, v0, acc) and acc * p.dwell_time > clutter.SWEEP_MAX_MPS
+    y, _ = channel_amplitudes(check.cube, p, r0, v0, acc, None)
+    k, *_ = check.hypotheses(r0, v0)
+    assert 0 not in k and len(k) > 0  # only the ground's aliases
+    r_t = target_residual(y, check.a_cue)
+    assert check.ground_residual(y, r0, v0) <= r_t + check.margin * check.noise  # a tie
+    assert not check._verdicts(y[None], r0, v0, acc, check.margin)[0]
+    blind = replace(check)
+    object.__setattr__(blind, "sweep_clear", lambda *_: False)
+    assert blind._verdicts(y[None], r0, v0, acc, check.margin)[0]
+    # a sweep through the closing ridge's alias two folds away is not clear
+    assert not check.sweep_clear(r0, lo - 2 * p.rate_span + 0.2, acc)

@@ -11,9 +11,11 @@ from tracker_fixtures import doa_of, fix_of
 from fusion import RadarResult, RadarScheduler, SchedulerSettings, Tracker, TrackerSettings
 from fusion.models import OwnshipState, hx_bearing
 from fusion.scheduler import (
+    GROUND_CLEARANCE_MPS,
     _los_rate,
     cued_los_rate,
     los_rate_square_std,
+    manoeuvre_rates,
     range_kinematics,
     range_mass,
 )
@@ -290,6 +292,37 @@ def test_an_acquisition_searches_the_rates_an_intruder_can_have_from_the_moving_
     assert 0.5 * (lo + hi) == pytest.approx(still, abs=0.5)
     assert 0.5 * (hi - lo) == pytest.approx(st.intruder_speed_max_mps)
     assert lo < -(43.0 + 75.0) * u[0] < hi and lo < -PROFILE.max_rate_mps
+
+
+def test_manoeuvre_tries_search_beyond_the_grounds_rates_and_the_rest_in_turn():
+    """From a 46 m/s ownship, the acquisition tries of a track without range: odd ones the
+    constant-rate search over the whole window; even ones the acceleration search, every
+    fourth over the rates of a target closing faster than any ground (below ``-(46 +
+    GROUND_CLEARANCE_MPS)``), the others over the rest, so the two cover the window. A
+    window the ground's edge does not cut (a hovering ownship's window centred on 0 is cut
+    at -1 m/s; one wholly beyond it is not) is searched whole."""
+    st = SchedulerSettings()
+    x = _state(2000, -40.0, 3.0)
+    tracker, (track,) = _tracker([x])
+    own = OwnshipState(0.0, np.zeros(3), np.array([46.0, 0.0, 0.0]), np.eye(3))
+    sch = RadarScheduler(PROFILE, st)
+    full = sch.cue_for(track, 1.0, own).rate_window
+    edge = -(46.0 + GROUND_CLEARANCE_MPS)
+    assert full[0] < edge < full[1]
+    got, t0 = [], 1.0
+    while len(got) < 8:
+        nxt = sch.next(tracker.live(), t0, lambda t: own)
+        if nxt is not None:
+            got.append(nxt[1])
+        t0 += st.acquisition_retry_s
+    assert [c.accel_max for c in got] == [0.0, st.acquisition_accel_mps2] * 4
+    windows = [tuple(c.rate_window) for c in got]
+    beyond, rest = (full[0], edge), (edge, full[1])
+    assert np.allclose(windows, [full, beyond, full, rest] * 2, atol=0.5)
+    assert manoeuvre_rates((-75.0, 75.0), 0.0, True) == (-75.0, -GROUND_CLEARANCE_MPS)
+    assert manoeuvre_rates((-75.0, 75.0), 0.0, False) == (-GROUND_CLEARANCE_MPS, 75.0)
+    assert manoeuvre_rates((-120.0, -60.0), 40.0, True) == (-120.0, -60.0)
+    assert manoeuvre_rates((-20.0, 30.0), 40.0, False) == (-20.0, 30.0)
 
 
 def _one(x, p):
